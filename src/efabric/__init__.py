@@ -1,0 +1,3 @@
+"""efabric: physically based virtual textiles and garments."""
+
+__version__ = "0.1.0"

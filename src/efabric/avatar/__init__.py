@@ -1,0 +1,1 @@
+"""Body meshes: loading, the parametric default avatar, landmarks."""

@@ -1,0 +1,40 @@
+"""Errors that reach the user as one line naming the file, the item and the problem."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class EfabricError(Exception):
+    """Base of every error the command line reports as one line with exit status 2."""
+
+    def __init__(self, problem: str, *, path: str | Path | None = None, item: str | None = None):
+        self.problem = problem
+        self.path = None if path is None else str(path)
+        self.item = item
+        super().__init__(self.message())
+
+    def message(self) -> str:
+        parts = [p for p in (self.path, self.item) if p]
+        prefix = ": ".join(parts)
+        return f"{prefix}: {self.problem}" if prefix else self.problem
+
+
+class PatternError(EfabricError):
+    """A cutting pattern, seam or mesh input is unusable."""
+
+
+class MaterialError(EfabricError):
+    """A material definition is invalid."""
+
+
+class ConfigError(EfabricError):
+    """A scene, project or job configuration is invalid."""
+
+
+class SolverDivergence(EfabricError):
+    """A solver produced non-finite values or failed to converge; names the step."""
+
+
+class FormatError(EfabricError):
+    """A binary or text file is truncated, foreign or from a newer format version."""

@@ -1,0 +1,1 @@
+"""Pieces placed in 3D + seams + materials -> one simulation-ready cloth."""

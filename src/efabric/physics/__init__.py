@@ -1,0 +1,1 @@
+"""Cloth mechanics: model/state, materials, forces, collisions, solvers (SI units)."""

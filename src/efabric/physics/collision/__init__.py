@@ -1,0 +1,1 @@
+"""Collision detection (broad and narrow phase, CCD) and response, called by solvers."""

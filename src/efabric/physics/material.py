@@ -1,0 +1,133 @@
+"""Fabric materials in SI units: membrane stiffness per unit width (N/m), bending rigidity (N*m)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from efabric.errors import MaterialError
+
+
+@dataclass(frozen=True)
+class PiecewiseLinearCurve:
+    """A measured response y(x) through points (x_i, y_i), linear between and beyond them.
+
+    For stress-strain curves x is strain and y stress in N/m; for moment-curvature x is
+    curvature in 1/m and y moment per unit width in N. The curve passes through (0, 0).
+    """
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        x = np.asarray(self.x, dtype=float)
+        y = np.asarray(self.y, dtype=float)
+        if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
+            raise MaterialError("a curve needs at least two (x, y) points of equal count")
+        if np.any(np.diff(x) <= 0):
+            raise MaterialError("curve x values must increase strictly")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise MaterialError("curve values must be finite")
+        object.__setattr__(self, "x", tuple(float(v) for v in x))
+        object.__setattr__(self, "y", tuple(float(v) for v in y))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.x), np.asarray(self.y)
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """y at x, extrapolated linearly with the end segments' slopes."""
+        xs, ys = self.arrays()
+        x = np.asarray(x, dtype=float)
+        y = np.interp(x, xs, ys)
+        lo = x < xs[0]
+        hi = x > xs[-1]
+        y = np.where(lo, ys[0] + (x - xs[0]) * (ys[1] - ys[0]) / (xs[1] - xs[0]), y)
+        return np.where(hi, ys[-1] + (x - xs[-1]) * (ys[-1] - ys[-2]) / (xs[-1] - xs[-2]), y)
+
+    def slope(self, x: np.ndarray) -> np.ndarray:
+        """dy/dx of the segment containing x (the right segment at a break point)."""
+        xs, ys = self.arrays()
+        slopes = np.diff(ys) / np.diff(xs)
+        i = np.clip(np.searchsorted(xs, np.asarray(x, dtype=float), side="right") - 1,
+                    0, len(slopes) - 1)
+        return slopes[i]
+
+
+def bending_rigidity_at(theta: np.ndarray, b_warp: float, b_weft: float, b_bias: float) -> np.ndarray:
+    """Strip rigidity B(theta), N*m, theta from the warp (physics-validation.md section 2.2a).
+
+    1/B = cos^4/B1 + (4/B45 - 1/B1 - 1/B2) sin^2 cos^2 + sin^4/B2.
+    """
+    c2 = np.cos(theta) ** 2
+    s2 = 1.0 - c2
+    inv = c2 * c2 / b_warp + (4.0 / b_bias - 1.0 / b_warp - 1.0 / b_weft) * s2 * c2 + s2 * s2 / b_weft
+    return 1.0 / inv
+
+
+@dataclass(frozen=True)
+class Material:
+    """An orthotropic fabric; axis 1 = warp (material-frame +u), axis 2 = weft.
+
+    Membrane values are per unit width (E*h, N/m); nu_warp_weft is nu_12 with
+    nu_21 = nu_12 * E2 / E1. Curves, where given, replace the linear law on their axis.
+    """
+
+    name: str
+    areal_density: float  # kg/m^2
+    thickness: float  # m
+    stretch_warp: float  # E1*h, N/m
+    stretch_weft: float  # E2*h, N/m
+    shear: float  # G12*h, N/m
+    poisson_warp_weft: float  # nu_12
+    bending_warp: float  # B1, N*m
+    bending_weft: float  # B2, N*m
+    bending_bias: float  # B45, N*m
+    damping_mass: float = 0.0  # w_d / m, 1/s (mass-proportional damping)
+    damping_strain: float = 0.0  # s (stiffness-proportional strain-rate damping)
+    friction: float = 0.3  # Coulomb coefficient against bodies
+    curve_warp: PiecewiseLinearCurve | None = None  # stress (N/m) vs strain
+    curve_weft: PiecewiseLinearCurve | None = None
+    curve_shear: PiecewiseLinearCurve | None = None  # shear force (N/m) vs engineering gamma
+    moment_warp: PiecewiseLinearCurve | None = None  # moment (N) vs curvature (1/m)
+    moment_weft: PiecewiseLinearCurve | None = None
+    moment_bias: PiecewiseLinearCurve | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        positive = {
+            "areal_density": self.areal_density,
+            "thickness": self.thickness,
+            "stretch_warp": self.stretch_warp,
+            "stretch_weft": self.stretch_weft,
+            "shear": self.shear,
+            "bending_warp": self.bending_warp,
+            "bending_weft": self.bending_weft,
+            "bending_bias": self.bending_bias,
+        }
+        for key, value in positive.items():
+            if not (np.isfinite(value) and value > 0):
+                raise MaterialError(f"{key} must be a positive number, got {value!r}", item=self.name)
+        nu21 = self.poisson_warp_weft * self.stretch_weft / self.stretch_warp
+        if not (0 <= self.poisson_warp_weft and self.poisson_warp_weft * nu21 < 1):
+            raise MaterialError("Poisson ratios need 0 <= nu12 and nu12*nu21 < 1", item=self.name)
+        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0:
+            raise MaterialError("damping and friction must not be negative", item=self.name)
+
+    @property
+    def poisson_weft_warp(self) -> float:
+        """nu_21 = nu_12 * E2 / E1."""
+        return self.poisson_warp_weft * self.stretch_weft / self.stretch_warp
+
+    def plane_stress_matrix(self) -> np.ndarray:
+        """Q (3x3, N/m) mapping (eps_11, eps_22, gamma_12) to (N_11, N_22, N_12)."""
+        e1, e2, nu12 = self.stretch_warp, self.stretch_weft, self.poisson_warp_weft
+        nu21 = self.poisson_weft_warp
+        d = 1.0 - nu12 * nu21
+        return np.array(
+            [[e1 / d, nu12 * e2 / d, 0.0], [nu12 * e2 / d, e2 / d, 0.0], [0.0, 0.0, self.shear]]
+        )
+
+    def bending_rigidity(self, theta: np.ndarray) -> np.ndarray:
+        """B(theta) in N*m for bending directions theta (rad) measured from the warp."""
+        return bending_rigidity_at(theta, self.bending_warp, self.bending_weft, self.bending_bias)

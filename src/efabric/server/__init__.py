@@ -1,0 +1,1 @@
+"""efabric.server"""
