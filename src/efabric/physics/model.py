@@ -78,10 +78,13 @@ class State:
         return State(self.x.copy(), self.v.copy(), self.t, dict(self.info))
 
 
-def mesh_topology(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def mesh_topology(
+    triangles: np.ndarray, allow_nonmanifold: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Edges, their triangles, and bending hinges of a triangle mesh (whole-array NumPy).
 
-    Raises PatternError if an edge is shared by more than two triangles.
+    An edge shared by more than two triangles raises PatternError, unless allow_nonmanifold
+    (seams where three panels meet): such an edge keeps its first two triangles and no hinge.
     """
     tris = np.asarray(triangles, dtype=np.int64)
     m = len(tris)
@@ -96,7 +99,7 @@ def mesh_topology(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     edge_id = np.cumsum(new) - 1
     edges = key[new]
     counts = np.bincount(edge_id, minlength=len(edges))
-    if np.any(counts > 2):
+    if np.any(counts > 2) and not allow_nonmanifold:
         bad = edges[np.argmax(counts > 2)]
         raise PatternError(f"non-manifold mesh: edge {tuple(bad)} belongs to more than 2 triangles")
     first = np.flatnonzero(new)
@@ -105,6 +108,7 @@ def mesh_topology(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     second = first[counts == 2] + 1
     edge_triangles[counts == 2, 1] = owner[second]
     inner = counts == 2
+    edge_triangles[counts > 2, 1] = owner[first[counts > 2] + 1]
     hinges = np.column_stack(
         [edges[inner, 0], edges[inner, 1], opposite[first[inner]], opposite[second]]
     )

@@ -1,0 +1,99 @@
+"""Horizontal cross-sections of a body mesh, and ellipses fitted around them with a clearance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def slice_segments(vertices: np.ndarray, faces: np.ndarray, z: float) -> np.ndarray:
+    """Segments (k, 2, 2) where the plane at height z cuts the mesh (x, y of each end)."""
+    tri = vertices[faces]
+    d = tri[:, :, 2] - z
+    above = d > 0
+    cut = above.any(axis=1) & (~above).any(axis=1)
+    tri, d, above = tri[cut], d[cut], above[cut]
+    # the lone vertex is the one whose side differs from the other two
+    lone = np.where(above.sum(axis=1) == 1, np.argmax(above, axis=1), np.argmin(above, axis=1))
+    idx = np.arange(len(tri))
+    ends = []
+    for k in (1, 2):
+        other = (lone + k) % 3
+        t = d[idx, lone] / (d[idx, lone] - d[idx, other])
+        p = tri[idx, lone] + t[:, None] * (tri[idx, other] - tri[idx, lone])
+        ends.append(p[:, :2])
+    return np.stack(ends, axis=1)
+
+
+def polar_profile(
+    segments: np.ndarray, centre: np.ndarray, n_angles: int = 72
+) -> tuple[np.ndarray, np.ndarray]:
+    """First crossing radius r(phi) of rays from `centre` with the segments (the torso, not the arms).
+
+    Returns (angles, radii); radii are nan where a ray crosses nothing.
+    """
+    phi = np.linspace(0.0, 2 * np.pi, n_angles, endpoint=False)
+    direction = np.column_stack([np.cos(phi), np.sin(phi)])
+    p = segments[:, 0] - centre
+    e = segments[:, 1] - segments[:, 0]
+    # solve centre + r * dir = seg0 + s * e for (r, s)
+    den = direction[:, None, 0] * e[None, :, 1] - direction[:, None, 1] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = (p[None, :, 0] * e[None, :, 1] - p[None, :, 1] * e[None, :, 0]) / den
+        s = (p[None, :, 0] * direction[:, None, 1] - p[None, :, 1] * direction[:, None, 0]) / den
+    hit = (np.abs(den) > 1e-15) & (s >= 0) & (s <= 1) & (r > 0)
+    radii = np.where(hit, r, np.inf).min(axis=1)
+    return phi, np.where(np.isfinite(radii), radii, np.nan)
+
+
+@dataclass(frozen=True)
+class Ellipse:
+    """An ellipse around the vertical axis through `centre`: semi-axes a (along x) and b (along y)."""
+
+    centre: tuple[float, float]
+    a: float
+    b: float
+
+    def point(self, theta: np.ndarray) -> np.ndarray:
+        return np.column_stack(
+            [self.centre[0] + self.a * np.cos(theta), self.centre[1] + self.b * np.sin(theta)]
+        )
+
+    def normal(self, theta: np.ndarray) -> np.ndarray:
+        n = np.column_stack([self.b * np.cos(theta), self.a * np.sin(theta)])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def angle_at_arc(self, theta0: float, arc: np.ndarray) -> np.ndarray:
+        """Parameter angles reached by walking signed arc lengths `arc` (m) from theta0, CCW positive."""
+        t = np.linspace(theta0 - 2 * np.pi, theta0 + 2 * np.pi, 4097)
+        speed = np.hypot(self.a * np.sin(t), self.b * np.cos(t))
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
+        s -= np.interp(theta0, t, s)
+        return np.interp(arc, s, t)
+
+
+def enclosing_ellipse(
+    vertices: np.ndarray, faces: np.ndarray, z_low: float, z_high: float, centre: np.ndarray,
+    clearance: float, n_slices: int = 12,
+) -> Ellipse:
+    """Axis-aligned ellipse around the torso between two heights, enlarged by `clearance` (m).
+
+    The torso outline at each height is the first crossing of rays from `centre`, so arms held
+    away from the body are left out; the ellipse is scaled until every outline point is inside.
+    """
+    points = []
+    for z in np.linspace(z_low, z_high, n_slices):
+        seg = slice_segments(vertices, faces, float(z))
+        if len(seg) == 0:
+            continue
+        phi, r = polar_profile(seg, centre)
+        ok = np.isfinite(r)
+        points.append(np.column_stack([r[ok] * np.cos(phi[ok]), r[ok] * np.sin(phi[ok])]))
+    if not points:
+        return Ellipse((float(centre[0]), float(centre[1])), clearance, clearance)
+    pts = np.concatenate(points)
+    a = max(np.abs(pts[:, 0]).max(), 1e-3)
+    b = max(np.abs(pts[:, 1]).max(), 1e-3)
+    scale = np.sqrt(((pts[:, 0] / a) ** 2 + (pts[:, 1] / b) ** 2).max())
+    return Ellipse((float(centre[0]), float(centre[1])), scale * a + clearance, scale * b + clearance)

@@ -1,0 +1,80 @@
+"""Pieces positioned around the avatar before simulation (the paper did this in 3D Studio).
+
+Automatic placement bends a flat piece onto an ellipse fitted around the body between the
+piece's top and bottom heights, with a clearance; explicit 4x4 transforms are the alternative.
+The body faces -y with z up, so the person's left is +x; pieces are drawn as seen from outside.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from efabric.errors import ConfigError
+from efabric.garment.body_profile import enclosing_ellipse
+
+SLOT_ANGLES = {"front": -np.pi / 2, "back": np.pi / 2, "left": 0.0, "right": np.pi}
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where one piece goes: a slot (front/back/left/right/around) at a landmark, or a transform.
+
+    The piece's top (along its grain) sits `offset` m above landmark `height`; `clearance` is
+    the gap between body and cloth; `transform` (4x4, metres) replaces the automatic placement.
+    """
+
+    slot: str = "front"
+    height: str = "waist"
+    offset: float = 0.0
+    clearance: float = 0.03
+    transform: tuple[tuple[float, ...], ...] | None = None
+
+
+def grain_frame(points: np.ndarray, grain: tuple[float, float]) -> np.ndarray:
+    """Piece coordinates rotated so that the grain (warp) direction points along +y."""
+    gx, gy = grain
+    # rotation taking (gx, gy) to (0, 1)
+    return np.column_stack([gy * points[:, 0] - gx * points[:, 1], gx * points[:, 0] + gy * points[:, 1]])
+
+
+def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Placement, avatar) -> np.ndarray:
+    """3D positions (n, 3) of a piece's 2D mesh nodes (n, 2) for `placement` around `avatar`.
+
+    `avatar` needs `vertices`, `faces` and `landmarks` (name -> (3,) point).
+    """
+    p = grain_frame(np.asarray(points, dtype=float), grain)
+    if placement.transform is not None:
+        t = np.asarray(placement.transform, dtype=float)
+        if t.shape != (4, 4):
+            raise ConfigError("a placement transform must be a 4x4 matrix")
+        h = np.column_stack([p, np.zeros(len(p)), np.ones(len(p))])
+        return (h @ t.T)[:, :3]
+    if placement.height not in avatar.landmarks:
+        raise ConfigError(
+            f"unknown landmark {placement.height!r} (avatar has: {', '.join(sorted(avatar.landmarks))})"
+        )
+    if placement.slot not in (*SLOT_ANGLES, "around"):
+        raise ConfigError(f"unknown slot {placement.slot!r}: use front, back, left, right or around")
+    landmark = np.asarray(avatar.landmarks[placement.height], dtype=float)
+    top = p[:, 1].max()
+    z = landmark[2] + placement.offset - (top - p[:, 1])
+    centre = _body_axis(avatar, landmark[2])
+    ellipse = enclosing_ellipse(
+        avatar.vertices, avatar.faces, float(z.min()), float(z.max()), centre, placement.clearance
+    )
+    theta0 = SLOT_ANGLES.get(placement.slot, SLOT_ANGLES["back"])
+    s = p[:, 0] - 0.5 * (p[:, 0].min() + p[:, 0].max())
+    theta = ellipse.angle_at_arc(theta0, s)
+    xy = ellipse.point(theta)
+    return np.column_stack([xy, z])
+
+
+def _body_axis(avatar, z: float) -> np.ndarray:
+    """The (x, y) centre of the torso at height z: midpoint of the landmarks' x, y if given."""
+    names = [k for k in ("neck", "waist", "hip") if k in avatar.landmarks]
+    if names:
+        pts = np.array([avatar.landmarks[k] for k in names], dtype=float)
+        return pts[:, :2].mean(axis=0)
+    return np.asarray(avatar.vertices, dtype=float)[:, :2].mean(axis=0)

@@ -1,0 +1,126 @@
+"""Seams (paper section 3.3): springs pull seam pairs together; close pairs merge into one particle."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from efabric.physics.forces.base import ForceResult
+from efabric.physics.model import ClothModel, mesh_topology
+
+
+class SeamSprings:
+    """Zero-rest-length springs f_a = -k (x_a - x_b) between seam pairs, with dashpots c (v_a - v_b).
+
+    k in N/m per pair, c in N*s/m per pair; forces are linear so the Jacobians are constant.
+    """
+
+    def __init__(self, n_vertices: int, pairs: np.ndarray, stiffness: float, damping: float = 0.0):
+        self.pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        self.k = float(stiffness)
+        self.c = float(damping)
+        self.n = n_vertices
+        self._laplacian = _pair_laplacian(n_vertices, self.pairs)
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
+        f = np.zeros((self.n, 3))
+        a, b = self.pairs[:, 0], self.pairs[:, 1]
+        d = self.k * (x[a] - x[b]) + self.c * (v[a] - v[b])
+        np.add.at(f, a, -d)
+        np.add.at(f, b, d)
+        energy = 0.5 * self.k * float(np.sum((x[a] - x[b]) ** 2))
+        if not jacobian:
+            return ForceResult(f, energy=energy)
+        dfdv = -self.c * self._laplacian if self.c else None
+        return ForceResult(f, -self.k * self._laplacian, dfdv, energy)
+
+
+def _pair_laplacian(n: int, pairs: np.ndarray) -> sp.csr_matrix:
+    """The (3n, 3n) graph Laplacian of the pairs, vertex-major."""
+    a, b = pairs[:, 0], pairs[:, 1]
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        ia, ib = 3 * a + k, 3 * b + k
+        rows += [ia, ib, ia, ib]
+        cols += [ia, ib, ib, ia]
+        vals += [np.ones(len(a)), np.ones(len(a)), -np.ones(len(a)), -np.ones(len(a))]
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n)
+    )
+
+
+def seam_gaps(x: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Distance between the two particles of each seam pair, m."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    return np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+
+
+@dataclass(frozen=True)
+class MergeResult:
+    """A model after merging: `survivor[i]` is the new index of original vertex i."""
+
+    model: ClothModel
+    x: np.ndarray
+    v: np.ndarray
+    survivor: np.ndarray
+    remaining_pairs: np.ndarray
+
+
+def merge_pairs(
+    model: ClothModel, x: np.ndarray, v: np.ndarray, pairs: np.ndarray, mask: np.ndarray
+) -> MergeResult:
+    """Merge the seam pairs selected by `mask` into single particles and rebuild the topology.
+
+    The survivor sits at the pair's mass-weighted midpoint with momentum conserved; triangles
+    keep their own rest shapes (rest_tri_uv), so edges and hinges across the seam come from
+    the rebuilt topology and the seam bends like cloth. Pairs not merged are returned renumbered.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    n = model.n_vertices
+    parent = np.arange(n)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in pairs[mask]:
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([root(i) for i in range(n)])
+    keep, survivor = np.unique(roots, return_inverse=True)
+    m = len(keep)
+    mass = np.bincount(survivor, weights=model.mass, minlength=m)
+    px = np.zeros((m, 3))
+    pv = np.zeros((m, 3))
+    np.add.at(px, survivor, model.mass[:, None] * x)
+    np.add.at(pv, survivor, model.mass[:, None] * v)
+    new_x = px / mass[:, None]
+    new_v = pv / mass[:, None]
+    tris = survivor[model.triangles]
+    good = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+    tris = tris[good]
+    edges, edge_tris, hinges, hinge_tris = mesh_topology(tris, allow_nonmanifold=True)
+    fixed = np.zeros(m, dtype=bool)
+    np.logical_or.at(fixed, survivor, model.fixed)
+    new_model = replace(
+        model,
+        triangles=tris,
+        rest_tri_uv=model.rest_tri_uv[good],
+        tri_material=model.tri_material[good],
+        mass=mass,
+        edges=edges,
+        edge_triangles=edge_tris,
+        hinges=hinges,
+        hinge_triangles=hinge_tris,
+        fixed=fixed,
+        piece=model.piece[keep],
+        uv=model.uv[keep],
+    )
+    rest = survivor[pairs[~mask]]
+    rest = rest[rest[:, 0] != rest[:, 1]]
+    return MergeResult(new_model, new_x, new_v, survivor, rest)

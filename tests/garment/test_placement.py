@@ -1,0 +1,58 @@
+"""Automatic placement wraps pieces around the body with a clearance, seen from outside."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import trimesh
+
+from efabric.garment.body_profile import enclosing_ellipse
+from efabric.garment.placement import Placement, place_piece
+from efabric.physics.grid import rectangle_mesh
+
+
+def cylinder_body(radius=0.15, height=1.6):
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
+    mesh.apply_translation([0.0, 0.0, height / 2])
+    landmarks = {"waist": np.array([0.0, 0.0, 1.0]), "hip": np.array([0.0, 0.0, 0.9])}
+    return SimpleNamespace(
+        vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces), landmarks=landmarks
+    )
+
+
+def test_enclosing_ellipse_of_a_cylinder_is_its_circle_plus_clearance():
+    body = cylinder_body()
+    e = enclosing_ellipse(body.vertices, body.faces, 0.5, 1.0, np.zeros(2), clearance=0.02)
+    assert e.a == pytest.approx(0.17, rel=2e-3) and e.b == pytest.approx(0.17, rel=2e-3)
+
+
+def test_front_piece_keeps_lengths_and_faces_outward():
+    body = cylinder_body()
+    v, t = rectangle_mesh(0.3, 0.5, 6, 10)
+    x = place_piece(v, (0.0, 1.0), Placement("front", "waist", clearance=0.02), body)
+    r = np.hypot(x[:, 0], x[:, 1])
+    assert np.allclose(r, 0.17, rtol=3e-3)
+    assert x[:, 2].max() == pytest.approx(1.0)
+    assert x[:, 2].min() == pytest.approx(0.5)
+    assert np.all(x[:, 1] < 0)  # the front is at -y
+    # lengths along the arc are preserved (bending without stretching)
+    e = np.array([[a, b] for a, b, _ in t] + [[b, c] for _, b, c in t])
+    l2 = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    l3 = np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
+    assert np.allclose(l3, l2, rtol=2e-2)
+    # counter-clockwise triangles in 2D have outward normals in 3D
+    n = np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]])
+    e1, e2 = v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]
+    ccw = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0
+    c = x[t].mean(axis=1)
+    outward = np.einsum("ij,ij->i", n[:, :2], c[:, :2]) > 0
+    assert np.all(outward == ccw)
+
+
+def test_explicit_transform_is_applied():
+    body = cylinder_body()
+    v = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    t = np.eye(4)
+    t[:3, 3] = [1.0, 2.0, 3.0]
+    x = place_piece(v, (0.0, 1.0), Placement(transform=tuple(map(tuple, t))), body)
+    assert np.allclose(x, [[1, 2, 3], [2, 2, 3], [1, 3, 3]])
