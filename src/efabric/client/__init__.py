@@ -1,1 +1,0 @@
-"""efabric.client"""
