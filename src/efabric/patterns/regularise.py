@@ -1,0 +1,137 @@
+"""Contour regularisation (E-Fabric paper, sec. 2): split the outline into sides at sharp turns,
+then redistribute points evenly by arc length along each side."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from efabric.errors import PatternError
+from efabric.patterns.pieces import Pattern, Piece
+from efabric.patterns.seams import Seam, check_seams, remap_seams, resample_seam
+
+
+def turning_angles(loop: np.ndarray) -> np.ndarray:
+    """Absolute turning angle at each vertex of a closed polygon, degrees (0 = straight on)."""
+    p = np.asarray(loop, dtype=float)
+    d_in = p - np.roll(p, 1, axis=0)
+    d_out = np.roll(p, -1, axis=0) - p
+    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    dot = np.einsum("ij,ij->i", d_in, d_out)
+    return np.degrees(np.abs(np.arctan2(cross, dot)))
+
+
+def side_breaks(loop: np.ndarray, corner_angle: float, keep: tuple[int, ...] = ()) -> np.ndarray:
+    """Sorted vertex indices where one side ends and the next begins: turns >= corner_angle plus `keep`.
+
+    A loop without any is one side from vertex 0 round to itself.
+    """
+    n = len(loop)
+    sharp = np.flatnonzero(turning_angles(loop) >= corner_angle)
+    breaks = np.unique(np.concatenate([sharp, np.asarray(keep, dtype=int) % n])).astype(int)
+    return breaks if len(breaks) else np.array([0])
+
+
+def _segment_counts(lengths: np.ndarray, points_per_side: int | None, spacing: float | None) -> np.ndarray:
+    if points_per_side is not None:
+        counts = np.full(len(lengths), points_per_side + 1, dtype=int)
+    else:
+        counts = np.maximum(1, np.rint(lengths / spacing)).astype(int)
+    while counts.sum() < 3:  # a polygon needs three vertices
+        counts[np.argmax(lengths / counts)] += 1
+    return counts
+
+
+def resample_loop(
+    loop: np.ndarray, breaks: np.ndarray, points_per_side: int | None, spacing: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Points spaced evenly by arc length along each side between consecutive `breaks`.
+
+    Returns the new loop and the new index of each break (break vertices are copied exactly).
+    """
+    p = np.asarray(loop, dtype=float)
+    n = len(p)
+    new_points: list[np.ndarray] = []
+    new_index = np.zeros(len(breaks), dtype=int)
+    ends = np.append(breaks[1:], breaks[0] + n)
+    sides = [np.arange(b, e + 1) % n for b, e in zip(breaks, ends, strict=True)]
+    lengths = np.array([np.linalg.norm(np.diff(p[s], axis=0), axis=1).sum() for s in sides])
+    counts = _segment_counts(lengths, points_per_side, spacing)
+    for k, (side, count) in enumerate(zip(sides, counts, strict=True)):
+        pts = p[side]
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        new_index[k] = sum(len(q) for q in new_points)
+        if s[-1] == 0.0:
+            new_points.append(pts[:1])
+            continue
+        target = s[-1] * np.arange(count) / count
+        x = np.interp(target, s, pts[:, 0])
+        y = np.interp(target, s, pts[:, 1])
+        side_pts = np.column_stack([x, y])
+        side_pts[0] = pts[0]
+        new_points.append(side_pts)
+    return np.concatenate(new_points), new_index
+
+
+def regularise(
+    piece: Piece,
+    corner_angle: float = 30.0,
+    points_per_side: int | None = None,
+    spacing: float | None = None,
+) -> tuple[Piece, dict[int, int]]:
+    """Regularised copy of `piece` and the map old outline index -> new index of every side end.
+
+    Sides end at turns >= `corner_angle` degrees and at `piece.corners` and `piece.belt_points`.
+    Each side gets `points_per_side` new points between its ends, or segments close to `spacing` m.
+    Holes are regularised the same way. The new piece's corners are all side ends.
+    """
+    if (points_per_side is None) == (spacing is None):
+        raise PatternError("give exactly one of points per side or spacing", item=piece.name)
+    if points_per_side is not None and points_per_side < 0:
+        raise PatternError("points per side must be >= 0", item=piece.name)
+    if spacing is not None and not spacing > 0:
+        raise PatternError("spacing must be > 0", item=piece.name)
+    n = len(piece.outline)
+    for i in (*piece.corners, *piece.belt_points):
+        if not 0 <= i < n:
+            raise PatternError(f"corner or belt point {i} is outside 0..{n - 1}", item=piece.name)
+    breaks = side_breaks(piece.outline, corner_angle, (*piece.corners, *piece.belt_points))
+    outline, new_index = resample_loop(piece.outline, breaks, points_per_side, spacing)
+    mapping = {int(b): int(j) for b, j in zip(breaks, new_index, strict=True)}
+    holes = tuple(
+        resample_loop(h, side_breaks(h, corner_angle), points_per_side, spacing)[0] for h in piece.holes
+    )
+    new = piece.with_(
+        outline=outline,
+        holes=holes,
+        corners=tuple(int(j) for j in new_index),
+        belt_points=tuple(mapping[i] for i in piece.belt_points),
+    )
+    return new, mapping
+
+
+def regularise_pattern(
+    pattern: Pattern,
+    seams: list[Seam],
+    corner_angle: float = 30.0,
+    points_per_side: int | None = None,
+    spacing: float | None = None,
+) -> tuple[Pattern, list[Seam]]:
+    """Regularise every piece with seam ends kept as side ends, renumber the seams, then resample
+    any seam whose two ranges still differ in vertex count."""
+    fatal = [p for p in check_seams(pattern, seams) if p.kind in ("missing", "range", "direction")]
+    if fatal:
+        raise PatternError(fatal[0].message, item=f"seam {fatal[0].seam}")
+    ends: dict[str, set[int]] = {}
+    for seam in seams:
+        for r in (seam.a, seam.b):
+            ends.setdefault(r.piece, set()).update((r.start, r.end))
+    pieces = []
+    for piece in pattern.pieces:
+        keep = tuple(sorted(set(piece.corners) | ends.get(piece.name, set())))
+        new, mapping = regularise(piece.with_(corners=keep), corner_angle, points_per_side, spacing)
+        seams = remap_seams(seams, piece.name, mapping)
+        pieces.append(new)
+    result = Pattern(pieces, pattern.source, pattern.units)
+    for k in range(len(seams)):
+        result, seams = resample_seam(result, seams, k)
+    return result, seams
