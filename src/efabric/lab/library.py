@@ -1,0 +1,179 @@
+"""The fabric library ("fabric fingerprints"): named fabrics, their measured data and its source.
+
+Each entry is a TOML file in efabric/data/fabrics: [values] in SI (Material field names), and
+[measured.<system>] tables in the units of the test system that produced them (kes, fast,
+feng, arcsim). Missing SI values are converted from the measured tables, then taken from
+DEFAULTS; `Fabric.assumed` lists the ones that were not measured.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from efabric.errors import MaterialError
+from efabric.lab import conversions as cv
+from efabric.physics.material import Material, PiecewiseLinearCurve
+
+# Values used where a source does not measure a quantity (typical woven apparel fabric).
+DEFAULTS: dict[str, float] = {
+    "thickness": 0.5e-3,  # m
+    "stretch_warp": 1000.0,  # N/m
+    "stretch_weft": 1000.0,  # N/m
+    "shear": 30.0,  # N/m, lower end of FAST's workable 30-80 N/m band
+    "poisson_warp_weft": 0.2,
+}
+MATERIAL_KEYS = (
+    "areal_density", "thickness", "stretch_warp", "stretch_weft", "shear", "poisson_warp_weft",
+    "bending_warp", "bending_weft", "bending_bias",
+)
+DIRECTIONS = ("warp", "weft", "bias")
+KES_FORCE_MAX = cv.gf_per_cm_to_n_per_m(500.0)  # KES-FB1 maximum load F_m, N/m
+FAST_FORCE_E100 = cv.gf_per_cm_to_n_per_m(100.0)  # FAST-3 E100 load, N/m
+
+
+@dataclass(frozen=True)
+class Fabric:
+    """One library entry: SI values (with bending_k2_* Feng coefficients, N*m^2, where measured)."""
+
+    name: str
+    category: str
+    description: str
+    source: str
+    provenance: str
+    values: dict[str, float]
+    measured: dict[str, dict[str, float]] = field(default_factory=dict)
+    assumed: tuple[str, ...] = ()
+
+    def bending_length(self, direction: str = "warp") -> float:
+        """c = (B / (rho g))^(1/3), m."""
+        return cv.bending_length(self.values[f"bending_{direction}"], self.values["areal_density"])
+
+    def material(self, nonlinear: bool = False, **overrides: float) -> Material:
+        """The simulation Material; nonlinear attaches Feng's M = k1 k + k2 k^2 as moment curves."""
+        v = {**self.values, **overrides}
+        curves = {}
+        if nonlinear:
+            for d in DIRECTIONS:
+                k2 = v.get(f"bending_k2_{d}")
+                if k2 is not None:
+                    curves[f"moment_{d}"] = quadratic_moment_curve(v[f"bending_{d}"], k2)
+        return Material(name=self.name, source=self.source,
+                        **{k: float(v[k]) for k in MATERIAL_KEYS}, **curves)
+
+
+def quadratic_moment_curve(k1: float, k2: float, kappa_max: float = 250.0, n: int = 11
+                           ) -> PiecewiseLinearCurve:
+    """M(k) = k1 k + k2 k^2 (Feng et al. 2022) sampled on 0..kappa_max 1/m, kept monotone.
+
+    Softening laws (k2 < 0) are cut at 80 % of the peak curvature -k1 / (2 k2) so that the
+    tangent stays positive; the last segment's slope is then continued.
+    """
+    top = kappa_max if k2 >= 0 else min(kappa_max, -0.4 * k1 / k2)
+    kappa = np.linspace(0.0, top, n)
+    return PiecewiseLinearCurve(tuple(kappa), tuple(k1 * kappa + k2 * kappa**2))
+
+
+def _from_kes(kes: dict[str, float]) -> dict[str, float]:
+    """SI values from KES-F results: W mg/cm^2, B gf*cm^2/cm, G gf/cm/deg, EMT %, T mm."""
+    out: dict[str, float] = {}
+    if "W" in kes:
+        out["areal_density"] = cv.mg_per_cm2_to_kg_per_m2(kes["W"])
+    if "T" in kes:
+        out["thickness"] = kes["T"] * 1e-3
+    if "G" in kes:
+        out["shear"] = cv.kes_shear_to_si(kes["G"])
+    for d in ("warp", "weft"):
+        if f"B_{d}" in kes:
+            out[f"bending_{d}"] = cv.kes_bending_to_si(kes[f"B_{d}"])
+        if f"EMT_{d}" in kes:
+            out[f"stretch_{d}"] = KES_FORCE_MAX / (kes[f"EMT_{d}"] / 100.0)  # secant at F_m
+    return out
+
+
+def _from_fast(fast: dict[str, float]) -> dict[str, float]:
+    """SI values from FAST results: W g/m^2, c mm, EB5 and E100 %, T2 mm."""
+    out: dict[str, float] = {}
+    if "W" in fast:
+        out["areal_density"] = cv.g_per_m2_to_kg_per_m2(fast["W"])
+    if "T2" in fast:
+        out["thickness"] = fast["T2"] * 1e-3
+    if "EB5" in fast:
+        out["shear"] = cv.fast_shear_rigidity(fast["EB5"])
+    for d in DIRECTIONS:
+        if f"c_{d}" in fast and "W" in fast:
+            out[f"bending_{d}"] = cv.fast_bending_rigidity(fast["W"], fast[f"c_{d}"])
+        if f"E100_{d}" in fast:
+            out[f"stretch_{d}"] = FAST_FORCE_E100 / (fast[f"E100_{d}"] / 100.0)
+    return out
+
+
+def _from_feng(feng: dict[str, float]) -> dict[str, float]:
+    """SI values from a Feng et al. 2022 dataset.csv row (k1 x 1e9 N*m, k2 x 1e12 N*m^2)."""
+    out = {"areal_density": feng["density"]}
+    for d, col in zip(DIRECTIONS, ("warp", "weft", "diag"), strict=True):
+        out[f"bending_{d}"] = feng[f"linear_{col}"] * 1e-9
+        out[f"bending_k2_{d}"] = feng[f"nonlinear_{col}"] * 1e-12
+    return out
+
+
+CONVERTERS = {"kes": _from_kes, "fast": _from_fast, "feng": _from_feng}
+
+
+def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
+    """Build a Fabric from a parsed TOML document; raise MaterialError naming the missing item."""
+    name = data.get("name") or Path(path).stem
+    measured = {k: {kk: float(vv) for kk, vv in t.items()} for k, t in data.get("measured", {}).items()}
+    values: dict[str, float] = {}
+    for system, table in measured.items():
+        if system in CONVERTERS:
+            values.update(CONVERTERS[system](table))
+    values.update({k: float(v) for k, v in data.get("values", {}).items()})
+    assumed = tuple(k for k in DEFAULTS if k not in values)
+    values = {**{k: DEFAULTS[k] for k in assumed}, **values}
+    if "bending_bias" not in values and {"bending_warp", "bending_weft"} <= values.keys():
+        values["bending_bias"] = float(np.sqrt(values["bending_warp"] * values["bending_weft"]))
+        assumed += ("bending_bias",)
+    for key in ("areal_density", "bending_warp", "bending_weft"):
+        if key not in values:
+            raise MaterialError(f"no measured or given value for {key}", path=str(path), item=name)
+    return Fabric(name=name, category=data.get("category", ""), description=data.get("description", ""),
+                  source=data.get("source", ""), provenance=data.get("provenance", ""),
+                  values=values, measured=measured, assumed=assumed)
+
+
+def load_fabric(path: Path | str) -> Fabric:
+    """Read one fabric TOML file."""
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise MaterialError(f"cannot read fabric file: {exc}", path=str(p)) from exc
+    return fabric_from_dict(data, p)
+
+
+def library_files() -> list[Path]:
+    """The packaged fabric TOML files, sorted by name."""
+    root = resources.files("efabric") / "data" / "fabrics"
+    return sorted(Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def library() -> dict[str, Fabric]:
+    """All packaged fabrics by name."""
+    fabrics = [load_fabric(p) for p in library_files()]
+    return {f.name: f for f in fabrics}
+
+
+def get_fabric(spec: str) -> Fabric:
+    """A fabric by library name, or from a fabric TOML file path."""
+    p = Path(spec)
+    if p.suffix == ".toml" and p.exists():
+        return load_fabric(p)
+    lib = library()
+    if spec not in lib:
+        raise MaterialError("not a library fabric or fabric file (see `efabric lab library`)", item=spec)
+    return lib[spec]
