@@ -70,6 +70,11 @@ def _curve_material():
                      stretch_weft=400.0, shear=60.0, poisson_warp_weft=0.2)
 
 
+def _deformed(curved, seed, nx=2, ny=2, scale=0.005):
+    model, x0 = _sheet(_curve_material() if curved else _material(), nx=nx, ny=ny)
+    return model, x0 + np.random.default_rng(seed).normal(scale=scale, size=x0.shape)
+
+
 def _finite_difference_check(model, x, projected=False, h=1e-7):
     term = MembraneForce(model, projected=projected)
     v = np.zeros_like(x)
@@ -88,10 +93,7 @@ def _finite_difference_check(model, x, projected=False, h=1e-7):
 
 @pytest.mark.parametrize("curved", [False, True])
 def test_jacobian_matches_central_differences(curved):
-    mat = _curve_material() if curved else _material()
-    model, x0 = _sheet(mat, nx=2, ny=2)
-    rng = np.random.default_rng(5)
-    x = x0 + rng.normal(scale=0.005, size=x0.shape)
+    model, x = _deformed(curved, 5)
     jac, fd = _finite_difference_check(model, x)
     assert np.abs(jac - fd).max() <= 1e-6 * np.abs(jac).max()
     assert np.allclose(jac, jac.T, atol=1e-9 * np.abs(jac).max())
@@ -99,10 +101,8 @@ def test_jacobian_matches_central_differences(curved):
 
 @pytest.mark.parametrize("curved", [False, True])
 def test_forces_are_energy_gradients(curved):
-    mat = _curve_material() if curved else _material()
-    model, x0 = _sheet(mat, nx=2, ny=2)
-    rng = np.random.default_rng(9)
-    x = x0 + rng.normal(scale=0.005, size=x0.shape)
+    model, x = _deformed(curved, 9)
+    rng = np.random.default_rng(1)
     term = MembraneForce(model)
     f = term.evaluate(x, 0 * x, 0.0).forces
     direction = rng.normal(size=x.shape)
@@ -150,9 +150,7 @@ def test_rigid_motion_gives_zero_force(curved):
 
 @pytest.mark.parametrize("curved", [False, True])
 def test_internal_forces_have_zero_total_force_and_torque(curved):
-    model, x0 = _sheet(_curve_material() if curved else _material())
-    rng = np.random.default_rng(3)
-    x = x0 + rng.normal(scale=0.01, size=x0.shape)
+    model, x = _deformed(curved, 3, nx=4, ny=3, scale=0.01)
     f = MembraneForce(model).evaluate(x, 0 * x, 0.0).forces
     scale = np.abs(f).max()
     assert np.abs(f.sum(axis=0)).max() <= 1e-12 * scale

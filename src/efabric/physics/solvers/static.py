@@ -1,0 +1,142 @@
+"""Static equilibrium sum f(x) = 0: Newton with sparse direct solves, line search, load ramp.
+
+Constrained directions (VertexConstraints projections S_i, or a fixed mask) keep their x0
+values: the Newton system is (S K S + (I - S) + mu S) dx = S f with K = -df/dx. mu > 0
+(Levenberg shift) is used when the tangent is indefinite or singular (buckling, compression,
+a flat sheet's out-of-plane direction) or a full step does not reduce the residual.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from efabric.errors import SolverDivergence
+from efabric.physics.constraints import VertexConstraints
+from efabric.physics.forces.base import ForceTerm, sum_forces
+from efabric.physics.forces.loads import ScaledForce
+from efabric.physics.model import ClothModel
+
+
+@dataclass
+class StaticResult:
+    """Equilibrium positions (n, 3) m, Newton iterations, final residual (N, max-norm), history.
+
+    history: one (load step, iteration, residual N) tuple per Newton iteration.
+    """
+
+    x: np.ndarray
+    iterations: int
+    residual: float
+    converged: bool
+    history: list[tuple[int, int, float]] = field(default_factory=list)
+
+
+def constraint_projection(model: ClothModel, constraints) -> sp.csr_matrix:
+    """Block-diagonal S (3n, 3n) from VertexConstraints, a fixed mask, or None (model.fixed)."""
+    n = model.n_vertices
+    if isinstance(constraints, VertexConstraints):
+        blocks = constraints.projection
+    else:
+        mask = model.fixed if constraints is None else np.asarray(constraints, dtype=bool)
+        blocks = np.where(mask[:, None, None], 0.0, np.eye(3))
+    return sp.block_diag(list(blocks), format="csr") if n else sp.csr_matrix((0, 0))
+
+
+def _linear_step(k: sp.csr_matrix, s: sp.csr_matrix, rhs: np.ndarray, mu: float) -> np.ndarray | None:
+    """Solve (S K S + (I - S) + mu S) dx = rhs; None when singular or non-finite."""
+    eye = sp.identity(k.shape[0], format="csr")
+    a = (s @ k @ s + (eye - s) + mu * s).tocsc()
+    try:
+        dx = spla.splu(a).solve(rhs)
+    except RuntimeError:
+        return None
+    return dx if np.all(np.isfinite(dx)) else None
+
+
+def solve_static(
+    model: ClothModel,
+    forces: Sequence[ForceTerm],
+    x0: np.ndarray,
+    *,
+    loads: Sequence[ForceTerm] = (),
+    constraints: VertexConstraints | np.ndarray | None = None,
+    load_steps: int = 1,
+    tol: float = 1e-9,
+    atol: float = 1e-12,
+    max_iter: int = 50,
+) -> StaticResult:
+    """Equilibrium of internal `forces` plus external `loads` ramped over `load_steps` steps.
+
+    Converged when max|S f| <= max(atol, tol * reference), the reference being the larger of the
+    full external load and the residual at x0 on the free directions (N). Raises
+    SolverDivergence naming the load step and iteration on non-finite values or a failed search.
+    """
+    x = np.array(x0, dtype=float)
+    if x.shape != (model.n_vertices, 3):
+        raise ValueError(f"x0 must have shape ({model.n_vertices}, 3), got {x.shape}")
+    s = constraint_projection(model, constraints)
+    ramp = [ScaledForce(term, 0.0) for term in loads]
+    terms = list(forces) + ramp
+    v = np.zeros_like(x)
+
+    def residual(pos: np.ndarray, jacobian: bool = False):
+        r = sum_forces(terms, pos, v, 0.0, jacobian)
+        return s @ r.forces.ravel(), r.dfdx
+
+    for term in ramp:
+        term.factor = 1.0
+    full_load = np.abs(residual(x)[0]).max(initial=0.0)
+    for term in ramp:
+        term.factor = 0.0
+    ref = max(full_load, np.abs(residual(x)[0]).max(initial=0.0))
+    target = max(atol, tol * ref)
+    history: list[tuple[int, int, float]] = []
+    iterations = 0
+    res_norm = 0.0
+    converged = False
+    for step in range(1, load_steps + 1):
+        for term in ramp:
+            term.factor = step / load_steps
+        converged = False
+        for it in range(max_iter + 1):
+            r, dfdx = residual(x, jacobian=True)
+            res_norm = float(np.abs(r).max(initial=0.0))
+            if not np.isfinite(res_norm):
+                raise SolverDivergence(f"non-finite forces at load step {step}, iteration {it}")
+            history.append((step, it, res_norm))
+            if res_norm <= target:
+                converged = True
+                break
+            if it == max_iter:
+                break
+            x = _newton_update(x, r, dfdx, s, residual, step, it)
+            iterations += 1
+    return StaticResult(x, iterations, res_norm, converged, history)
+
+
+def _newton_update(x, r, dfdx, s, residual, step, it) -> np.ndarray:
+    """One damped Newton step with a Levenberg shift and backtracking on ||S f||_2."""
+    n3 = x.size
+    k = sp.csr_matrix((n3, n3)) if dfdx is None else -dfdx.tocsr()
+    r2 = float(np.linalg.norm(r))
+    shift = 1e-8 * max(float(np.abs(k.diagonal()).max(initial=0.0)), 1e-12)
+    mu = 0.0
+    for _attempt in range(12):
+        dx = _linear_step(k, s, r, mu)
+        if dx is None or (mu == 0.0 and float(dx @ r) <= 0.0):
+            mu = shift if mu == 0.0 else 10.0 * mu
+            continue
+        alpha = 1.0
+        for _ in range(20):
+            trial = x + alpha * dx.reshape(x.shape)
+            rt = residual(trial)[0]
+            if np.all(np.isfinite(rt)) and np.linalg.norm(rt) < (1.0 - 1e-4 * alpha) * r2:
+                return trial
+            alpha *= 0.5
+        mu = shift if mu == 0.0 else 10.0 * mu
+    raise SolverDivergence(f"no descent step at load step {step}, iteration {it} (|f| = {r2:.3g} N)")
