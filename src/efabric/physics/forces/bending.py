@@ -17,13 +17,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import scipy.sparse as sp
 from numba import njit
 
 from efabric.errors import PatternError
 from efabric.physics.forces.base import ForceResult
 from efabric.physics.material import Material
 from efabric.physics.model import ClothModel
+from efabric.physics.sparse import BlockPattern
 
 
 @njit(cache=True)
@@ -114,8 +114,8 @@ def _angles(x, hinges):
 
 
 @njit(cache=True)
-def _assemble(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, slots, data, forces):
-    """Forces -dE/dtheta * grad theta into forces; -Hessian into CSR data through slots."""
+def _hinge_terms(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, forces, blocks):
+    """Forces -dE/dtheta grad theta into forces; minus the Hessian blocks (h, 12, 12), zero at ghosts."""
     for h in range(len(hinges)):
         idx = hinges[h]
         theta, g, hess = _dihedral(x[idx[0]], x[idx[1]], x[idx[2]], x[idx[3]], want_jac and not psd)
@@ -125,30 +125,18 @@ def _assemble(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, slots, dat
                 forces[idx[a]] -= c1 * g[a]
         if not want_jac:
             continue
-        s = h * 144
         for a in range(4):
-            for r in range(3):
-                for b in range(4):
+            if idx[a] >= n_free:
+                continue
+            for b in range(4):
+                if idx[b] >= n_free:
+                    continue
+                for r in range(3):
                     for c in range(3):
-                        k = slots[s + (a * 3 + r) * 12 + b * 3 + c]
-                        if k >= 0:
-                            val = c2 * g[a, r] * g[b, c]
-                            if not psd:
-                                val += c1 * hess[a, r, b, c]
-                            data[k] -= val
-
-
-def _csr_pattern(hinges: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR indptr, indices of the (3n, 3n) hinge Jacobian and each local entry's slot (-1: ghost)."""
-    dof = (3 * hinges[:, :, None] + np.arange(3)).reshape(len(hinges), 12)
-    rows = np.repeat(dof, 12, axis=1).ravel()
-    cols = np.tile(dof, (1, 12)).ravel()
-    keep = (rows < 3 * n) & (cols < 3 * n)
-    keys, inverse = np.unique(rows[keep] * (3 * n) + cols[keep], return_inverse=True)
-    slots = np.full(len(rows), -1, dtype=np.int64)
-    slots[keep] = inverse
-    indptr = np.searchsorted(keys // (3 * n), np.arange(3 * n + 1)).astype(np.int64)
-    return indptr, (keys % (3 * n)).astype(np.int64), slots
+                        val = c2 * g[a, r] * g[b, c]
+                        if not psd:
+                            val += c1 * hess[a, r, b, c]
+                        blocks[h, a * 3 + r, b * 3 + c] = -val
 
 
 def _secant_rigidity(material: Material, kappa: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray,
@@ -218,7 +206,9 @@ class BendingForce:
         s2 = 1.0 - c2
         self.weights = np.stack([c2 * (c2 - s2), s2 * (s2 - c2), 4.0 * s2 * c2], axis=-1)  # (h, 2, 3)
         self.tri_mat = np.where(both >= 0, model.tri_material[np.maximum(both, 0)], -1)
-        self.indptr, self.indices, self.slots = _csr_pattern(self.hinges, self.n)
+        # Ghost clamp points carry zero blocks: map them onto their edge's first vertex.
+        real = np.where(self.hinges < self.n, self.hinges, self.hinges[:, :1])
+        self.pattern = BlockPattern(real, self.n)
 
     def _ghost_positions(self, t: float) -> np.ndarray:
         if self.n_ghost == 0:
@@ -248,12 +238,11 @@ class BendingForce:
         moment, stiffness = self._moments(kappa)
         energy = float(np.sum(self.length * self.dual * _moment_integral(self, kappa)))
         forces = np.zeros((self.n, 3))
-        data = np.zeros(len(self.indices))
+        blocks = np.zeros((len(self.hinges) if jacobian else 0, 12, 12))
         # E = |e| d W(theta/d): dE/dtheta = |e| M, d2E/dtheta2 = |e| M'/d.
-        _assemble(xa, self.hinges, self.n, self.length * moment, self.length * stiffness / self.dual,
-                  jacobian, self.psd, self.slots, data, forces)
-        dfdx = sp.csr_matrix((data, self.indices, self.indptr), shape=(3 * self.n, 3 * self.n)) if jacobian \
-            else None
+        _hinge_terms(xa, self.hinges, self.n, self.length * moment, self.length * stiffness / self.dual,
+                     jacobian, self.psd, forces, blocks)
+        dfdx = self.pattern.assemble(blocks) if jacobian else None
         return ForceResult(forces, dfdx, None, energy)
 
 
