@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import tomllib
+from dataclasses import MISSING, dataclass, fields
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -131,3 +134,92 @@ class Material:
     def bending_rigidity(self, theta: np.ndarray) -> np.ndarray:
         """B(theta) in N*m for bending directions theta (rad) measured from the warp."""
         return bending_rigidity_at(theta, self.bending_warp, self.bending_weft, self.bending_bias)
+
+
+_CURVE_KEYS = {  # TOML table -> (x key, y key)
+    "curve_warp": ("strain", "stress"),
+    "curve_weft": ("strain", "stress"),
+    "curve_shear": ("strain", "stress"),
+    "moment_warp": ("curvature", "moment"),
+    "moment_weft": ("curvature", "moment"),
+    "moment_bias": ("curvature", "moment"),
+}
+_TEXT_KEYS = ("name", "source")
+
+
+def _materials_dir():
+    return resources.files("efabric") / "data" / "materials"
+
+
+def material_names() -> list[str]:
+    """Names of the materials shipped in efabric/data/materials (usable in load_material)."""
+    return sorted(p.name[:-5] for p in _materials_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def _number(data: dict, key: str, path: str) -> float:
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise MaterialError(f"must be a number, got {value!r}", path=path, item=key)
+    return float(value)
+
+
+def _curve(table, key: str, path: str) -> PiecewiseLinearCurve:
+    xk, yk = _CURVE_KEYS[key]
+    if not isinstance(table, dict) or set(table) != {xk, yk}:
+        raise MaterialError(f"must be a table with exactly the arrays {xk!r} and {yk!r}", path=path, item=key)
+    arrays = []
+    for k in (xk, yk):
+        values = table[k]
+        if not isinstance(values, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            raise MaterialError(f"{k} must be an array of numbers", path=path, item=key)
+        arrays.append(tuple(float(v) for v in values))
+    try:
+        return PiecewiseLinearCurve(*arrays)
+    except MaterialError as err:
+        raise MaterialError(err.problem, path=path, item=key) from None
+
+
+def material_from_dict(data: dict, path: str = "<material>", default_name: str = "material") -> Material:
+    """A Material from a parsed Material TOML table (docs/formats.md "Material TOML"), SI units."""
+    scalar = [f.name for f in fields(Material) if f.name not in _CURVE_KEYS and f.name not in _TEXT_KEYS]
+    required = [f.name for f in fields(Material) if f.name in scalar and f.default is MISSING]
+    for key in data:
+        if key not in scalar and key not in _CURVE_KEYS and key not in _TEXT_KEYS:
+            raise MaterialError("unknown field", path=path, item=key)
+    for key in required:
+        if key not in data:
+            raise MaterialError("missing required field", path=path, item=key)
+    for key in _TEXT_KEYS:
+        if key in data and not isinstance(data[key], str):
+            raise MaterialError("must be a string", path=path, item=key)
+    values: dict = {k: _number(data, k, path) for k in scalar if k in data}
+    values.update({k: _curve(data[k], k, path) for k in _CURVE_KEYS if k in data})
+    name = data.get("name", default_name)
+    try:
+        return Material(name=name, source=data.get("source", ""), **values)
+    except MaterialError as err:
+        item = err.problem.split(" ", 1)[0]
+        raise MaterialError(err.problem, path=path, item=item if item in scalar else name) from None
+
+
+def load_material(path_or_name: str | Path) -> Material:
+    """A Material from a TOML file, or one of material_names() by name."""
+    spec = str(path_or_name)
+    path = Path(spec)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise MaterialError("no such material file", path=spec)
+        text = path.read_text(encoding="utf-8")
+        stem = path.stem
+    else:
+        entry = _materials_dir() / f"{spec}.toml"
+        if not entry.is_file():
+            raise MaterialError(f"unknown material; known: {', '.join(material_names())}", item=spec)
+        text = entry.read_text(encoding="utf-8")
+        stem = spec
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise MaterialError(f"not valid TOML: {err}", path=spec) from None
+    return material_from_dict(data, spec, stem)

@@ -1,0 +1,89 @@
+"""Material TOML reader: shipped defaults, round trips, and one-line errors naming file and field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import tomli_w
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from efabric.errors import MaterialError
+from efabric.physics.material import load_material, material_from_dict, material_names
+
+BASE = dict(areal_density=0.2, thickness=5e-4, stretch_warp=900.0, stretch_weft=400.0, shear=30.0,
+            poisson_warp_weft=0.25, bending_warp=2e-6, bending_weft=1e-6, bending_bias=1.5e-6)
+
+
+def test_shipped_materials_load_and_include_the_bench_sheet():
+    names = material_names()
+    assert {"cotton-shirting", "denim", "wool-suiting", "silk", "jersey-knit", "sheet-bench"} <= set(names)
+    for name in names:
+        m = load_material(name)
+        assert m.name == name and m.source
+    bench = load_material("sheet-bench")
+    assert (bench.areal_density, bench.stretch_warp, bench.poisson_warp_weft, bench.bending_bias) == (
+        0.2, 1000.0, 0.3, 1e-6)
+    assert bench.shear == pytest.approx(1000.0 / 2.6)
+
+
+def test_kes_derived_curves_reach_500_gf_per_cm_at_emt():
+    wool = load_material("wool-suiting")
+    assert float(wool.curve_warp.value(0.047)) == pytest.approx(490.3325)
+    assert wool.curve_warp.slope(0.0) == pytest.approx(wool.stretch_warp, rel=1e-4)
+
+
+positive = st.floats(1e-6, 1e4, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(values=st.fixed_dictionaries({k: positive for k in BASE if k != "poisson_warp_weft"}),
+       nu=st.floats(0.0, 0.45), points=st.lists(st.floats(-1e3, 1e3), min_size=2, max_size=6))
+def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
+    data = {**values, "poisson_warp_weft": nu, "name": "x", "source": "s",
+            "curve_weft": {"strain": [0.01 * i for i in range(len(points))], "stress": points}}
+    values["stretch_weft"] = min(values["stretch_weft"], values["stretch_warp"])  # keep nu12 nu21 < 1
+    data["stretch_weft"] = values["stretch_weft"]
+    path = tmp_path_factory.mktemp("m") / "x.toml"
+    path.write_text(tomli_w.dumps(data))
+    m = load_material(path)
+    for key, value in values.items():
+        assert getattr(m, key) == value
+    assert m.curve_weft.y == tuple(points) and m.curve_warp is None
+
+
+@pytest.mark.parametrize(("change", "item"), [
+    ({"stiffness": 3.0}, "stiffness"),
+    ({"shear": "soft"}, "shear"),
+    ({"shear": -1.0}, "shear"),
+    ({"curve_warp": {"strain": [0, 0.1], "force": [0, 1]}}, "curve_warp"),
+    ({"curve_warp": {"strain": [0.1, 0.0], "stress": [0, 1]}}, "curve_warp"),
+    ({"moment_bias": {"curvature": [0, 1], "moment": ["a", 1]}}, "moment_bias"),
+])
+def test_bad_fields_are_named(tmp_path, change, item):
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps({**BASE, **change}))
+    with pytest.raises(MaterialError) as err:
+        load_material(path)
+    assert err.value.path == str(path) and err.value.item == item
+
+
+def test_missing_field_unknown_name_and_broken_toml(tmp_path):
+    with pytest.raises(MaterialError, match="missing required field") as err:
+        material_from_dict({k: v for k, v in BASE.items() if k != "thickness"}, "m.toml")
+    assert err.value.item == "thickness"
+    with pytest.raises(MaterialError, match="unknown material") as err:
+        load_material("no-such-fabric")
+    assert "denim" in err.value.problem
+    broken = tmp_path / "broken.toml"
+    broken.write_text("areal_density = = 1")
+    with pytest.raises(MaterialError, match="not valid TOML"):
+        load_material(broken)
+    with pytest.raises(MaterialError, match="no such material file"):
+        load_material(tmp_path / "absent.toml")
+
+
+def test_plane_stress_matrix_inverts_the_compliance():
+    m = material_from_dict(BASE)
+    s = np.array([[1 / 900, -0.25 / 900, 0], [-0.25 / 900, 1 / 400, 0], [0, 0, 1 / 30]])
+    assert np.allclose(m.plane_stress_matrix() @ s, np.eye(3))
