@@ -1,0 +1,118 @@
+"""The human-readable `.seam` file: one seam or belt-point list per line, shell-style quoting, # comments.
+
+    seam NAME PIECE_A START_A END_A DIR_A PIECE_B START_B END_B DIR_B
+    belt PIECE INDEX INDEX ...
+
+Indices are 0-based outline vertices; DIR is +1 (increasing index) or -1.
+"""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from efabric.errors import FormatError
+from efabric.patterns.seams import BoundaryRange, Seam
+
+HEADER = "# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
+
+
+@dataclass
+class SeamFile:
+    """Seams in file order and belt/sleeve points per piece."""
+
+    seams: list[Seam] = field(default_factory=list)
+    belt: dict[str, tuple[int, ...]] = field(default_factory=dict)
+
+
+def _name(text: str, what: str) -> str:
+    if not text.isprintable():
+        raise FormatError(f"{what} {text!r} has a line break or control character")
+    return shlex.quote(text)
+
+
+def _range(r: BoundaryRange) -> str:
+    return f"{_name(r.piece, 'piece name')} {r.start} {r.end} {'+1' if r.direction > 0 else '-1'}"
+
+
+def format_seam_file(data: SeamFile) -> str:
+    """The .seam text: a header comment, one `seam` line per seam, one `belt` line per piece with points."""
+    lines = [HEADER]
+    for s in data.seams:
+        if s.a.direction not in (1, -1) or s.b.direction not in (1, -1):
+            raise FormatError("seam direction must be +1 or -1", item=s.name)
+        lines.append(f"seam {_name(s.name, 'seam name')} {_range(s.a)} {_range(s.b)}")
+    for piece, points in data.belt.items():
+        if points:
+            lines.append(" ".join(["belt", _name(piece, "piece name"), *map(str, points)]))
+    return "\n".join(lines) + "\n"
+
+
+def _int(word: str, what: str, err) -> int:
+    try:
+        value = int(word)
+    except ValueError:
+        raise err(f"{what} {word!r} is not a whole number") from None
+    if value < 0:
+        raise err(f"{what} {value} is negative")
+    return value
+
+
+def _direction(word: str, err) -> int:
+    if word in ("+1", "1"):
+        return 1
+    if word == "-1":
+        return -1
+    raise err(f"direction {word!r} must be +1 or -1")
+
+
+def parse_seam_file(text: str, path: str | Path = "") -> SeamFile:
+    """Parse .seam text; errors name the file and line."""
+    data = SeamFile()
+    for number, line in enumerate(text.split("\n"), start=1):
+
+        def err(problem: str, number: int = number) -> FormatError:
+            return FormatError(problem, path=path or None, item=f"line {number}")
+
+        try:
+            words = shlex.split(line.rstrip("\r"), comments=True)
+        except ValueError as ex:
+            raise err(f"cannot split into words: {ex}") from None
+        if not words:
+            continue
+        kind, args = words[0], words[1:]
+        if kind == "seam":
+            if len(args) != 9:
+                raise err(f"a seam line has 9 fields after 'seam', found {len(args)}")
+            a = BoundaryRange(
+                args[1], _int(args[2], "start", err), _int(args[3], "end", err), _direction(args[4], err)
+            )
+            b = BoundaryRange(
+                args[5], _int(args[6], "start", err), _int(args[7], "end", err), _direction(args[8], err)
+            )
+            data.seams.append(Seam(a, b, args[0]))
+        elif kind == "belt":
+            if not args:
+                raise err("a belt line names a piece")
+            if args[0] in data.belt:
+                raise err(f"belt points of {args[0]!r} given twice")
+            data.belt[args[0]] = tuple(_int(w, "belt point", err) for w in args[1:])
+        else:
+            raise err(f"unknown line kind {kind!r} (expected 'seam' or 'belt')")
+    return data
+
+
+def read_seam_file(path: str | Path) -> SeamFile:
+    """Read a .seam file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as ex:
+        raise FormatError(f"cannot read: {ex}", path=path) from None
+    return parse_seam_file(text, path)
+
+
+def write_seam_file(path: str | Path, data: SeamFile) -> None:
+    """Write a .seam file (UTF-8)."""
+    text = format_seam_file(data)
+    Path(path).write_text(text, encoding="utf-8", newline="\n")
