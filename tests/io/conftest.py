@@ -1,0 +1,53 @@
+"""Small animations for the io tests: a waving seamed two-piece cloth with per-frame fields."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from efabric.io.animation import Animation, Topology
+from efabric.physics.grid import rectangle_mesh
+
+
+def waving_cloth(frames: int = 48, nx: int = 10, seed: int = 0, fields: bool = True) -> Animation:
+    """Two 0.5 m pieces sewn along one edge (the right piece's seam vertices eliminated), waving in time."""
+    rng = np.random.default_rng(seed)
+    v2, tris = rectangle_mesh(0.5, 0.5, nx - 1, nx - 1)
+    n = len(v2)
+    left_seam = np.flatnonzero(np.isclose(v2[:, 0], v2[:, 0].max()))
+    right_seam = np.flatnonzero(np.isclose(v2[:, 0], 0.0))
+    uv = np.concatenate([v2, v2]).astype(np.float32)
+    tri = np.concatenate([tris, tris + n])
+    piece = np.repeat([0, 1], n)
+    survivor = np.arange(2 * n)
+    order_l = left_seam[np.argsort(v2[left_seam, 1])]
+    order_r = right_seam[np.argsort(v2[right_seam, 1])]
+    survivor[order_r + n] = order_l
+    flat = np.concatenate([v2, v2 + [0.5, 0.0]])
+    t = np.arange(frames) / 30.0
+    phase = rng.uniform(0, 2 * np.pi)
+    pos = np.empty((frames, 2 * n, 3), np.float32)
+    for k, tk in enumerate(t):
+        u, w = flat[:, 0], flat[:, 1]
+        z = 0.08 * u * np.sin(5 * u - 3 * tk + phase) + 0.01 * np.sin(11 * w + 7 * tk)
+        pos[k] = np.stack([u, w + 0.02 * np.sin(2 * tk), z], 1)
+    pos[:, order_r + n] = pos[:, order_l]
+    decl = {"strain": "triangle", "pressure": "vertex", "energy": "frame"} if fields else {}
+    topo = Topology(tri.astype(np.int64), piece, uv, survivor, ("front", "back"), decl)
+    vals = {}
+    if fields:
+        vals = {"strain": rng.normal(size=(frames, len(tri))).astype(np.float32),
+                "pressure": rng.random((frames, 2 * n)).astype(np.float32),
+                "energy": rng.random((frames, 1)).astype(np.float32)}
+    return Animation(topo, t, pos, vals)
+
+
+@pytest.fixture
+def cloth() -> Animation:
+    return waving_cloth()
+
+
+@pytest.fixture(scope="session")
+def make_cloth():
+    """The generator itself, for tests that need other sizes."""
+    return waving_cloth
