@@ -38,3 +38,83 @@ def library_cmd(
     for r in rows:
         typer.echo(f"{r['name']:28s} {r['category']:9s} c warp/weft {100 * r['bending_length_warp_m']:.2f}/"
                    f"{100 * r['bending_length_weft_m']:.2f} cm  {r['description']}")
+
+
+def _resolve_material(spec: str):
+    """A Material from a Material TOML file, a shipped material name, or a fabric-library name."""
+    from pathlib import Path
+
+    from efabric.lab.library import library
+    from efabric.physics.material import load_material, material_names
+
+    if spec not in material_names() and not Path(spec).exists():
+        fabrics = library()
+        if spec in fabrics:
+            return fabrics[spec].material()
+    return load_material(spec)
+
+
+def _plot_tensile(result, path: str) -> None:
+    """Stress-strain plot (loading and unloading) written atomically to `path`."""
+    import os
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(100 * result.strain, result.stress, "o-", ms=3, label="loading")
+    if len(result.unload_strain):
+        ax.plot(100 * result.unload_strain, result.unload_stress, "--", label="unloading")
+    ax.set_xlabel("strain (%)")
+    ax.set_ylabel("stress (N/m)")
+    ax.set_title(f"tensile, {result.angle_deg:g} deg from warp")
+    ax.legend()
+    fig.tight_layout()
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=folder)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+@lab_app.command("tensile")
+def tensile_cmd(
+    material: str = typer.Option(..., "--material", help="Material TOML file, or a shipped material or "
+                                 "fabric-library name (efabric lab library)."),
+    angle: float = typer.Option(0.0, "--angle", help="Angle of the pull direction to the warp, degrees."),
+    max_strain: float | None = typer.Option(
+        None, "--max-strain", help="Pull to this engineering strain (displacement control). Default: to "
+        "500 gf/cm = 490.3 N/m and back (KES-FB1), reporting EMT, LT, WT, RT."),
+    narrow: bool = typer.Option(
+        False, "--narrow", help="Narrow strip with sideways-sliding clamps (uniaxial stress: the off-axis "
+        "modulus) instead of the rigidly clamped 5 x 20 cm KES strip."),
+    steps: int = typer.Option(20, "--steps", help="Points on the loading curve."),
+    plot: str | None = typer.Option(None, "--plot", help="Write the stress-strain curve to this PNG file."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """Tensile test of a strip cut at an angle to the warp: stress-strain curve and initial modulus."""
+    from efabric.errors import ConfigError
+    from efabric.lab.tensile import off_axis_modulus, tensile_test
+
+    if max_strain is not None and not 0 < max_strain < 10:
+        raise ConfigError(f"must lie in (0, 10), got {max_strain}", item="--max-strain")
+    if steps < 1:
+        raise ConfigError(f"must be at least 1, got {steps}", item="--steps")
+    mat = _resolve_material(material)
+    result = tensile_test(mat, angle, max_strain=max_strain, narrow=narrow, steps=steps)
+    if plot:
+        _plot_tensile(result, plot)
+    figures = {"material": mat.name, **result.figures(),
+               "off_axis_formula_N_per_m": off_axis_modulus(mat, angle)}
+    if as_json:
+        _emit(figures, True)
+    else:
+        _emit({k: v for k, v in figures.items() if k not in ("strain", "stress_N_per_m")}, False)
