@@ -51,3 +51,27 @@ def cloth() -> Animation:
 def make_cloth():
     """The generator itself, for tests that need other sizes."""
     return waving_cloth
+
+
+def _mutate(valid: bytes, data, random_max: int = 400) -> bytes:
+    """A fuzz case drawn with hypothesis `data`: random bytes (maybe after the real preamble),
+    a truncation, or a few flipped bits of a valid file."""
+    from hypothesis import strategies as st
+
+    kind = data.draw(st.sampled_from(["random", "truncate", "flip"]))
+    if kind == "random":
+        blob = data.draw(st.binary(max_size=random_max))
+        return valid[:16] + blob if data.draw(st.booleans()) else blob
+    if kind == "truncate":
+        return valid[: data.draw(st.integers(0, len(valid)))]
+    raw = bytearray(valid)
+    for _ in range(data.draw(st.integers(1, 4))):
+        bit = data.draw(st.integers(0, 8 * len(raw) - 1))
+        raw[bit // 8] ^= 1 << (bit % 8)
+    return bytes(raw)
+
+
+@pytest.fixture(scope="session")
+def mutate():
+    """Fuzz-case generator shared by the readers' property tests."""
+    return _mutate

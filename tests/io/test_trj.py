@@ -109,24 +109,12 @@ def _read_all(path) -> None:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_fuzz_only_format_errors(tmp_path_factory, make_cloth, data):
+def test_fuzz_only_format_errors(tmp_path_factory, make_cloth, mutate, data):
     """Random bytes, random truncations and bit flips of a valid file: FormatError or a valid read."""
     path = tmp_path_factory.mktemp("v") / "v.trj"
     write_trj(path, make_cloth(frames=6, nx=4))
     valid = path.read_bytes()
-    kind = data.draw(st.sampled_from(["random", "truncate", "flip"]))
-    if kind == "random":
-        blob = data.draw(st.binary(max_size=400))
-        if data.draw(st.booleans()):
-            blob = valid[:8] + blob
-    elif kind == "truncate":
-        blob = valid[: data.draw(st.integers(0, len(valid)))]
-    else:
-        raw = bytearray(valid)
-        for _ in range(data.draw(st.integers(1, 4))):
-            bit = data.draw(st.integers(0, 8 * len(raw) - 1))
-            raw[bit // 8] ^= 1 << (bit % 8)
-        blob = bytes(raw)
+    blob = mutate(valid, data)
     path = tmp_path_factory.mktemp("f") / "f.trj"
     path.write_bytes(blob)
     try:

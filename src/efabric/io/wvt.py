@@ -1,0 +1,448 @@
+"""The .wvt wavelet-compressed animation: temporal DWT per vertex coordinate with a guaranteed max error.
+
+Coding (docs/compression.md): subtract each vertex's straight line from its first to its last
+position, zero-pad in time to a multiple of 2^L, take an L-level orthogonal periodised DWT along time
+(PyWavelets), quantise each band uniformly, zigzag + byte-shuffle + zstd each band as its own chunk
+(coarse to fine), then add a sparse residual chunk that moves every vertex still farther than the
+tolerance onto a grid fine enough to bring it inside. The encoder decodes its own output and checks
+the maximum Euclidean vertex error before returning. Any prefix of whole chunks decodes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import tempfile
+import warnings
+import zlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pywt
+import zstandard
+
+from efabric.errors import FormatError
+from efabric.io.animation import Animation, Topology, max_vertex_error, rms_vertex_error
+from efabric.io.mesh_prediction import Predictors, predictors, reconstruct, residuals
+from efabric.io.trj import Cursor, pack_topology, unpack_topology
+
+MAGIC = b"\x89EFWVT\r\n"
+VERSION = 1
+_PREAMBLE = struct.Struct("<8sHHI")  # magic, major, minor, number of chunks
+_CHUNK = struct.Struct("<4sIII")  # tag, index, payload bytes, CRC-32 of the payload
+_HEAD_FIXED = struct.Struct("<IIIIIIBB16sdddI")
+_ERRORS_AT = struct.calcsize("<IIIIIIBB16sd")  # offset of (max error, rms error) in HEAD
+_HEAD, _BAND, _RESIDUAL, _FIELDS = b"HEAD", b"BAND", b"RESD", b"FLDS"
+_MAX_HEAD = 1 << 30
+_SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
+
+
+@dataclass(frozen=True)
+class WvtHeader:
+    """What the HEAD chunk says: topology, times and the codec parameters."""
+
+    topology: Topology
+    times: np.ndarray
+    coded: np.ndarray  # vertex indices that carry their own trajectory
+    wavelet: str
+    levels: int
+    padded_frames: int
+    band_steps: np.ndarray  # quantiser step per band, coarse to fine, m
+    tolerance: float  # the requested maximum vertex error, m
+    max_error: float  # the maximum error the encoder measured, m
+    rms_error: float
+    ends: np.ndarray  # (n_coded, 2, 3) int64: first and last positions on the trend grid
+    trend_step: float  # m
+    n_chunks: int
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.times)
+
+    def predictors(self) -> Predictors:
+        """Parallelogram predictors over the coded vertices (eliminated particles folded onto survivors)."""
+        topo = self.topology
+        slot = np.full(topo.n_vertices, -1, np.int64)
+        slot[self.coded] = np.arange(len(self.coded))
+        return predictors(slot[topo.survivor[topo.triangles]], len(self.coded))
+
+    def trend(self) -> np.ndarray:
+        """(F, n_coded, 3) float32 straight lines from each vertex's first to its last position."""
+        ends = self.ends.astype(np.float32) * np.float32(self.trend_step)
+        w = np.arange(self.n_frames, dtype=np.float32) / np.float32(max(self.n_frames - 1, 1))
+        w = w[:, None, None]
+        return ends[None, :, 0] + (ends[:, 1] - ends[:, 0])[None] * w
+
+    def band_lengths(self) -> list[int]:
+        m = self.padded_frames
+        return [m >> self.levels] + [m >> (self.levels - j) for j in range(self.levels)]
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """A decoded .wvt: the animation plus how much of the stream it used."""
+
+    animation: Animation
+    header: WvtHeader
+    chunks_read: int
+    complete: bool
+
+
+# ---------------------------------------------------------------- integer packing
+
+
+def _pack_ints(q: np.ndarray) -> bytes:
+    """Zigzag to unsigned, narrowest width, byte planes shuffled: one width byte + the planes."""
+    z = (q.astype(np.int64) << 1) ^ (q.astype(np.int64) >> 63)
+    top = int(z.max()) if z.size else 0
+    width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4 if top < 1 << 32 else 8
+    planes = np.ascontiguousarray(z.reshape(-1), dtype=f"<u{width}").view(np.uint8).reshape(-1, width).T
+    return bytes([width]) + np.ascontiguousarray(planes).tobytes()
+
+
+def _unpack_ints(cur: Cursor, count: int, item: str) -> np.ndarray:
+    (width,) = cur.unpack("B", f"{item} width")
+    if width not in (1, 2, 4, 8):
+        raise cur.fail(f"{item} has invalid integer width {width}")
+    planes = cur.array("u1", (width, count), item)
+    z = np.ascontiguousarray(planes.T).view(f"<u{width}").reshape(count).astype(np.int64)
+    return (z >> 1) ^ -(z & 1)
+
+
+def _shuffled_floats(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(np.asarray(a, "<f4").view(np.uint8).reshape(-1, 4).T).tobytes()
+
+
+def _unshuffled_floats(cur: Cursor, count: int, item: str) -> np.ndarray:
+    planes = cur.array("u1", (4, count), item)
+    return np.ascontiguousarray(planes.T).view("<f4").reshape(count)
+
+
+# ---------------------------------------------------------------- the transform
+
+
+def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]:
+    """Decomposition depth and zero-padded length (a multiple of 2^levels)."""
+    dec_len = pywt.Wavelet(wavelet).dec_len
+    levels = max(0, min(max_levels, pywt.dwt_max_level(n_frames, dec_len))) if n_frames > 1 else 0
+    return levels, -(-n_frames // (1 << levels)) * (1 << levels)
+
+
+def _pack_band(q: np.ndarray, pred: Predictors) -> bytes:
+    """Band (length, n_coded, 3) ints -> parallelogram residuals, coordinate-major, packed."""
+    res = residuals(q.transpose(1, 0, 2), pred)
+    return _pack_ints(res.transpose(2, 1, 0))
+
+
+def _unpack_band(cur: Cursor, shape: tuple[int, int, int], pred: Predictors) -> np.ndarray:
+    length, n, _ = shape
+    res = _unpack_ints(cur, math.prod(shape), "coefficients").reshape(3, length, n).transpose(2, 1, 0)
+    return reconstruct(res, pred).transpose(1, 0, 2)
+
+
+def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray:
+    """Frames (F, n_coded, 3) float32 from quantised bands; a missing band counts as zeros."""
+    shape = (len(header.coded), 3)
+    coeffs = [np.zeros((length, *shape), np.float32) if q is None else q.astype(np.float32) * np.float32(s)
+              for q, s, length in zip(bands, header.band_steps, header.band_lengths(), strict=True)]
+    if header.levels == 0:
+        signal = coeffs[0]
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            signal = pywt.waverec(coeffs, header.wavelet, mode="periodization", axis=0)
+    return signal[: header.n_frames] + header.trend()
+
+
+def _apply_residual(frames: np.ndarray, flat: np.ndarray, values: np.ndarray, grid: float) -> None:
+    view = frames.reshape(-1, 3)
+    view[flat] += values.astype(np.float32) * np.float32(grid)
+
+
+def _expand(header: WvtHeader, frames: np.ndarray) -> np.ndarray:
+    """Coded vertices -> all vertices, eliminated seam particles copying their survivors."""
+    if len(header.coded) == header.topology.n_vertices:
+        return frames
+    slot = np.full(header.topology.n_vertices, -1, np.int64)
+    slot[header.coded] = np.arange(len(header.coded))
+    return frames[:, slot[header.topology.survivor]]
+
+
+# ---------------------------------------------------------------- writing
+
+
+def _chunk(tag: bytes, index: int, raw: bytes, level: int) -> bytes:
+    payload = zstandard.ZstdCompressor(level=level).compress(raw)
+    return _CHUNK.pack(tag, index, len(payload), zlib.crc32(payload)) + payload
+
+
+def _head_raw(h: WvtHeader) -> bytes:
+    topo = h.topology
+    name = h.wavelet.encode("ascii")
+    fixed = _HEAD_FIXED.pack(
+        topo.n_vertices, topo.n_triangles, len(topo.piece_names), len(topo.fields), h.n_frames,
+        len(h.coded), h.levels, len(name), name.ljust(16, b"\0"), h.tolerance, h.max_error, h.rms_error,
+        h.padded_frames)
+    coded_all = len(h.coded) == topo.n_vertices
+    return b"".join([
+        fixed, pack_topology(topo), np.asarray(h.times, "<f8").tobytes(), bytes([0 if coded_all else 1]),
+        np.asarray(h.band_steps, "<f8").tobytes(), struct.pack("<d", h.trend_step),
+        _pack_ints(residuals(h.ends, h.predictors()).transpose(1, 2, 0)),
+    ])
+
+
+def _residual_raw(flat: np.ndarray, values: np.ndarray, grid: float) -> bytes:
+    gaps = np.diff(flat, prepend=0) if len(flat) else flat
+    return struct.pack("<Id", len(flat), grid) + _pack_ints(gaps) + _pack_ints(values.reshape(-1))
+
+
+def _fields_raw(anim: Animation) -> bytes:
+    return b"".join(_shuffled_floats(anim.fields[name]) for name in anim.topology.fields)
+
+
+def _coded_vertices(anim: Animation) -> np.ndarray:
+    """Survivors only when every eliminated particle really sits on its survivor; else every vertex."""
+    survivor = anim.topology.survivor
+    roots = np.flatnonzero(survivor == np.arange(anim.n_vertices))
+    if len(roots) < anim.n_vertices and np.array_equal(anim.positions, anim.positions[:, survivor]):
+        return roots
+    return np.arange(anim.n_vertices)
+
+
+def encode(anim: Animation, tolerance: float = 1e-3, *, wavelet: str = "sym8", max_levels: int = 6,
+           level: int = 19) -> bytes:
+    """Compress an animation so that no decoded vertex is farther than `tolerance` metres from its input."""
+    if not 1e-6 <= tolerance <= 1.0:
+        raise ValueError(f"tolerance must be between 1e-6 and 1 m, got {tolerance}")
+    if not np.all(np.isfinite(anim.positions)):
+        raise ValueError("positions contain NaN or infinity")
+    if len(wavelet) > 16 or wavelet not in pywt.wavelist(kind="discrete"):
+        raise ValueError(f"unknown discrete wavelet {wavelet!r}")
+    coded = _coded_vertices(anim)
+    x = anim.positions[:, coded]
+    f = anim.n_frames
+    levels, padded = _levels_for(f, wavelet, max_levels)
+    trend_step = tolerance / 4
+    ends = (np.rint(x[[0, -1]].astype(np.float64) / trend_step).astype(np.int64).transpose(1, 0, 2) if f
+            else np.zeros((len(coded), 2, 3), np.int64))
+    header = WvtHeader(anim.topology, np.asarray(anim.times, np.float64), coded, wavelet, levels, padded,
+                       np.ones(levels + 1), tolerance, 0.0, 0.0, ends, trend_step, 0)
+    signal = np.zeros((padded, len(coded), 3), np.float32)
+    signal[:f] = x - header.trend()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        coeffs = (pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=0)
+                  if levels else [signal])
+    pred = header.predictors()
+    sizes = {k: len(_encode_with_step(anim, header, pred, coeffs, x, tolerance * k, level=3))
+             for k in _SEARCH_FACTORS}
+    best = tolerance * min(sizes, key=sizes.get)
+    data = _encode_with_step(anim, header, pred, coeffs, x, best, level=level)
+    decoded = decode(data).animation.positions
+    achieved = max_vertex_error(decoded, anim.positions)
+    if achieved > tolerance:  # cannot happen unless float32 rounding beat the 0.1 % grid margin
+        raise RuntimeError(f"internal error: decoded max error {achieved} exceeds tolerance {tolerance}")
+    return _restamp(data, achieved, rms_vertex_error(decoded, anim.positions), level)
+
+
+def _encode_with_step(anim: Animation, header: WvtHeader, pred: Predictors, coeffs: list[np.ndarray],
+                      x: np.ndarray, step: float, *, level: int) -> bytes:
+    """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance."""
+    steps = np.full(header.levels + 1, step)
+    bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
+    header = replace(header, band_steps=steps)
+    approx = _synthesise(header, bands)
+    miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
+    limit = header.tolerance * (1.0 - 1e-3)
+    flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
+    grid = 2.0 * limit / math.sqrt(3.0)
+    err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
+    values = np.rint(err / grid).astype(np.int64)
+    chunks = [_chunk(_BAND, j, _pack_band(q, pred), level) for j, q in enumerate(bands)]
+    chunks.append(_chunk(_RESIDUAL, 0, _residual_raw(flat, values, grid), level))
+    if anim.topology.fields:
+        chunks.append(_chunk(_FIELDS, 0, _fields_raw(anim), level))
+    header = replace(header, n_chunks=len(chunks) + 1)
+    head = _chunk(_HEAD, 0, _head_raw(header), level)
+    return _PREAMBLE.pack(MAGIC, VERSION, 0, len(chunks) + 1) + head + b"".join(chunks)
+
+
+def _restamp(data: bytes, max_error: float, rms_error: float, level: int) -> bytes:
+    """Rewrite the HEAD chunk with the measured errors (the rest of the stream is unchanged)."""
+    cur = Cursor(data, None, "stream")
+    cur.pos = _PREAMBLE.size
+    _tag, _idx, length, _crc = cur.unpack(_CHUNK.format[1:], "chunk")
+    end = cur.pos + length
+    raw = bytearray(zstandard.ZstdDecompressor().decompress(bytes(data[cur.pos:end])))
+    struct.pack_into("<dd", raw, _ERRORS_AT, max_error, rms_error)
+    return data[: _PREAMBLE.size] + _chunk(_HEAD, 0, bytes(raw), level) + data[end:]
+
+
+# ---------------------------------------------------------------- reading
+
+
+def _chunks(data: bytes | memoryview, path: str | Path | None, partial: bool):
+    """Yield (tag, index, decompressed payload) in order; stops at a cut chunk when partial."""
+    cur = Cursor(data, path, "preamble")
+    magic, major, _minor, n_chunks = cur.unpack(_PREAMBLE.format[1:], "preamble")
+    if magic != MAGIC:
+        raise cur.fail("not a .wvt file (wrong magic bytes)")
+    if major > VERSION:
+        raise cur.fail(f"written by a newer .wvt format version {major}; "
+                       f"this efabric reads version {VERSION}")
+    yield n_chunks
+    for k in range(n_chunks):
+        cur.what = f"chunk {k}"
+        if partial and len(data) - cur.pos < _CHUNK.size:
+            return
+        tag, index, length, crc = cur.unpack(_CHUNK.format[1:], "chunk header")
+        if partial and len(data) - cur.pos < length:
+            return
+        payload = bytes(cur.take(length, "chunk payload"))
+        if zlib.crc32(payload) != crc:
+            raise cur.fail("checksum mismatch (damaged data)")
+        try:
+            size = zstandard.frame_content_size(payload)
+            if size < 0 or size > _MAX_HEAD:
+                raise cur.fail("payload has no valid declared size")
+            raw = zstandard.ZstdDecompressor().decompress(payload)
+        except zstandard.ZstdError as err:
+            raise cur.fail(f"payload does not decompress: {err}") from err
+        yield tag, index, raw
+    if cur.pos != len(data):
+        raise cur.fail(f"{len(data) - cur.pos} unexpected bytes after the last chunk")
+
+
+def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int) -> WvtHeader:
+    cur = Cursor(raw, path, "HEAD chunk")
+    (n, m, n_pieces, n_fields, n_frames, n_coded, levels, name_len, name, tolerance, max_error, rms_error,
+     padded) = cur.unpack(_HEAD_FIXED.format[1:], "fixed header")
+    wavelet = name[:name_len].decode("ascii", errors="replace")
+    if wavelet not in pywt.wavelist(kind="discrete"):
+        raise cur.fail(f"unknown wavelet {wavelet!r}")
+    if levels > 30 or padded != -(-n_frames // (1 << levels)) * (1 << levels) or n_frames == 0 and padded:
+        raise cur.fail("inconsistent frame count, padding and decomposition depth")
+    topo = unpack_topology(cur, n, m, n_pieces, n_fields)
+    times = cur.array("<f8", (n_frames,), "times")
+    (survivors_only,) = cur.unpack("B", "coded-vertex flag")
+    coded = np.flatnonzero(topo.survivor == np.arange(n)) if survivors_only else np.arange(n)
+    if len(coded) != n_coded:
+        raise cur.fail("coded vertex count does not match the survivor map")
+    steps = cur.array("<f8", (levels + 1,), "band steps")
+    if not np.all(np.isfinite(steps) & (steps > 0)):
+        raise cur.fail("band steps must be positive")
+    (trend_step,) = cur.unpack("d", "trend step")
+    if not (math.isfinite(trend_step) and trend_step > 0):
+        raise cur.fail("trend step must be positive")
+    needed = levels + 3 + (1 if n_fields else 0)
+    if n_chunks != needed:
+        raise cur.fail(f"stream declares {n_chunks} chunks; {levels} levels need {needed}")
+    header = WvtHeader(topo, times, coded, wavelet, levels, padded, steps, tolerance, max_error, rms_error,
+                       np.zeros((n_coded, 2, 3), np.int64), trend_step, n_chunks)
+    res = _unpack_ints(cur, n_coded * 6, "trend ends").reshape(2, 3, n_coded).transpose(2, 0, 1)
+    return replace(header, ends=reconstruct(res, header.predictors()))
+
+
+def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial: bool = False) -> Decoded:
+    """Decode a .wvt stream. With partial=True a stream cut anywhere after the HEAD chunk decodes
+    to the coarser animation its whole chunks describe; otherwise a cut stream is a FormatError."""
+    stream = _chunks(data, path, partial)
+    n_chunks = next(stream)
+    header = None
+    bands: list[np.ndarray | None] = []
+    residual = None
+    fields: dict[str, np.ndarray] = {}
+    read = 0
+    for tag, index, raw in stream:
+        expected = _expected_chunk(read, header)
+        if (tag, index) != expected:
+            raise FormatError(f"found chunk {tag!r} {index} where {expected[0]!r} {expected[1]} belongs",
+                              path=path, item=f"chunk {read}")
+        if header is None:
+            header = _parse_head(raw, path, n_chunks)
+            pred = header.predictors()
+            bands = [None] * (header.levels + 1)
+        elif tag == _BAND:
+            cur = Cursor(raw, path, f"band {index}")
+            shape = (header.band_lengths()[index], len(header.coded), 3)
+            bands[index] = _unpack_band(cur, shape, pred)
+        elif tag == _RESIDUAL:
+            residual = _parse_residual(Cursor(raw, path, "residual"), header)
+        else:
+            cur = Cursor(raw, path, "fields")
+            for name in header.topology.fields:
+                size = header.topology.field_size(name)
+                fields[name] = _unshuffled_floats(cur, header.n_frames * size, name).reshape(-1, size)
+        read += 1
+    if header is None:
+        raise FormatError("truncated before the end of the HEAD chunk", path=path, item="HEAD chunk")
+    frames = _synthesise(header, bands)
+    if residual is not None:
+        _apply_residual(frames, *residual)
+    topo = header.topology
+    if len(fields) != len(topo.fields):  # the fields chunk has not arrived
+        topo, fields = replace(topo, fields={}), {}
+    anim = Animation(topo, header.times, _expand(header, frames), fields)
+    return Decoded(anim, header, read, read == header.n_chunks)
+
+
+def _expected_chunk(read: int, header: WvtHeader | None) -> tuple[bytes, int]:
+    if header is None:
+        return (_HEAD, 0)
+    k = read - 1
+    if k <= header.levels:
+        return (_BAND, k)
+    return (_RESIDUAL, 0) if k == header.levels + 1 else (_FIELDS, 0)
+
+
+def _parse_residual(cur: Cursor, header: WvtHeader) -> tuple[np.ndarray, np.ndarray, float]:
+    count, grid = cur.unpack("Id", "residual count")
+    total = header.n_frames * len(header.coded)
+    if count > total or not (math.isfinite(grid) and grid > 0):
+        raise cur.fail("residual count or grid out of range")
+    flat = np.cumsum(_unpack_ints(cur, count, "residual positions"))
+    values = _unpack_ints(cur, count * 3, "residual values").reshape(count, 3)
+    if count and (flat[0] < 0 or flat[-1] >= total or np.any(np.diff(flat) <= 0)):
+        raise cur.fail("residual positions are not increasing within the animation")
+    return flat, values, grid
+
+
+def read_wvt(path: str | Path, *, partial: bool = False) -> Decoded:
+    """Read and decode a .wvt file."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as err:
+        raise FormatError(f"cannot read: {err.strerror}", path=path) from err
+    return decode(data, path=path, partial=partial)
+
+
+def write_wvt(path: str | Path, data: bytes) -> None:
+    """Write encoded bytes; the file appears complete or not at all."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def chunk_boundaries(data: bytes) -> list[int]:
+    """Byte offsets at which each chunk ends: the prefixes a progressive client can decode."""
+    cur = Cursor(data, None, "stream")
+    *_, n_chunks = cur.unpack(_PREAMBLE.format[1:], "preamble")
+    ends = []
+    for _ in range(n_chunks):
+        *_, length, _crc = cur.unpack(_CHUNK.format[1:], "chunk header")
+        cur.take(length, "chunk payload")
+        ends.append(cur.pos)
+    return ends
+
+
+def is_wvt(head: bytes) -> bool:
+    """Whether the first bytes of a file are the .wvt magic."""
+    return head[: len(MAGIC)] == MAGIC

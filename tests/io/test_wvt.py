@@ -1,0 +1,142 @@
+"""The .wvt codec: the guaranteed maximum error, progressive decoding, seam survivors, bad streams."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from efabric.errors import FormatError
+from efabric.io import wvt
+from efabric.io.animation import kg_error, max_vertex_error, raw_float32_bytes, rms_vertex_error
+from efabric.io.mesh_prediction import predictors, reconstruct, residuals
+from efabric.physics.grid import rectangle_mesh
+
+
+@pytest.mark.parametrize("tolerance", [1e-4, 1e-3, 5e-3])
+def test_max_error_is_guaranteed(cloth, tolerance):
+    data = wvt.encode(cloth, tolerance)
+    dec = wvt.decode(data)
+    err = max_vertex_error(dec.animation.positions, cloth.positions)
+    assert err <= tolerance
+    assert dec.header.max_error == pytest.approx(err)  # the file states what the encoder measured
+    assert dec.header.rms_error == pytest.approx(rms_vertex_error(dec.animation.positions, cloth.positions))
+    assert dec.complete
+
+
+def test_noisy_motion_still_meets_the_bound(make_cloth):
+    """White noise defeats the wavelets; the residual layer must still enforce the bound."""
+    anim = make_cloth(frames=33, nx=6, fields=False)
+    rng = np.random.default_rng(3)
+    noisy = anim.positions + rng.normal(scale=4e-3, size=anim.positions.shape).astype(np.float32)
+    noisy[:, anim.topology.survivor] = noisy  # keep eliminated particles on their survivors
+    anim = type(anim)(anim.topology, anim.times, noisy[:, anim.topology.survivor])
+    dec = wvt.decode(wvt.encode(anim, 1e-3)).animation
+    assert max_vertex_error(dec.positions, anim.positions) <= 1e-3
+
+
+def test_smooth_cloth_compresses_well(make_cloth):
+    anim = make_cloth(frames=96, nx=12, fields=False)
+    data = wvt.encode(anim, 1e-3)
+    assert raw_float32_bytes(anim) / len(data) > 15
+
+
+def test_eliminated_particles_follow_their_survivors(cloth):
+    dec = wvt.decode(wvt.encode(cloth, 1e-3))
+    topo = cloth.topology
+    assert len(dec.header.coded) < topo.n_vertices
+    pos = dec.animation.positions
+    assert np.array_equal(pos, pos[:, topo.survivor])
+
+
+def test_topology_times_and_fields_are_lossless(cloth):
+    anim = wvt.decode(wvt.encode(cloth, 1e-3)).animation
+    assert np.array_equal(anim.times, cloth.times)
+    assert np.array_equal(anim.topology.triangles, cloth.topology.triangles)
+    assert np.array_equal(anim.topology.uv, cloth.topology.uv)
+    assert anim.topology.piece_names == ("front", "back")
+    for name, values in cloth.fields.items():
+        assert np.array_equal(anim.fields[name], values)
+
+
+def test_progressive_prefixes_refine_monotonically(make_cloth):
+    anim = make_cloth(frames=96, nx=10, fields=True)
+    data = wvt.encode(anim, 1e-3)
+    ends = wvt.chunk_boundaries(data)
+    rms, maxes = [], []
+    for end in ends[:-1]:  # the last chunk holds the fields, not geometry
+        dec = wvt.decode(data[:end], partial=True)
+        rms.append(rms_vertex_error(dec.animation.positions, anim.positions))
+        maxes.append(max_vertex_error(dec.animation.positions, anim.positions))
+        assert not dec.complete and dec.animation.topology.fields == {}
+    assert all(b <= a for a, b in zip(rms, rms[1:], strict=False))
+    assert rms[0] > 10 * rms[-1]
+    assert maxes[-1] <= 1e-3 < maxes[0]
+    # a cut inside a chunk decodes as the prefix of whole chunks before it
+    mid = wvt.decode(data[: (ends[1] + ends[2]) // 2], partial=True)
+    assert mid.chunks_read == 2
+
+
+def test_truncated_stream_is_refused_unless_partial(cloth):
+    data = wvt.encode(cloth, 1e-3)
+    with pytest.raises(FormatError, match="truncated"):
+        wvt.decode(data[:-10], path="x.wvt")
+    with pytest.raises(FormatError, match="HEAD"):
+        wvt.decode(data[:30], partial=True)
+
+
+def test_newer_version_and_foreign_files(cloth):
+    data = bytearray(wvt.encode(cloth, 1e-3))
+    struct.pack_into("<H", data, 8, 3)
+    with pytest.raises(FormatError, match="newer .wvt format version 3"):
+        wvt.decode(bytes(data), path="n.wvt")
+    with pytest.raises(FormatError, match="not a .wvt file"):
+        wvt.decode(b"glTF" + bytes(40), path="f.wvt")
+
+
+def test_kg_error_reference():
+    """KG error of a uniform offset d on frames whose vertices spread r from the centroid is 100 d / r."""
+    a = np.zeros((2, 2, 3))
+    a[:, 0, 0], a[:, 1, 0] = -1.0, 1.0
+    assert kg_error(a, a + [0.0, 0.0, 0.01]) == pytest.approx(1.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(nx=st.integers(2, 7), ny=st.integers(1, 6), seed=st.integers(0, 2**31),
+       pattern=st.sampled_from(["right", "alternating"]))
+def test_mesh_prediction_round_trip(nx, ny, seed, pattern):
+    rng = np.random.default_rng(seed)
+    v2, tris = rectangle_mesh(1.0, 1.0, nx, ny, pattern)
+    perm = rng.permutation(len(v2))
+    tris = np.argsort(perm)[tris]  # vertex numbering scrambled
+    values = rng.integers(-1000, 1000, size=(len(v2), 4))
+    p = predictors(tris, len(v2))
+    assert np.array_equal(reconstruct(residuals(values, p), p), values)
+    if pattern == "right":  # every pair of neighbouring triangles is a parallelogram
+        affine = (v2[perm] @ [[3.0], [5.0]] * 2 * nx * ny).round().astype(np.int64) + 7
+        assert np.count_nonzero(residuals(affine, p)) <= 3  # exact except on the seed triangle
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_fuzz_only_format_errors(make_cloth, mutate, data):
+    """Random bytes, truncations and bit flips of a valid stream: FormatError or a clean decode."""
+    valid = _small_stream(make_cloth)
+    blob = mutate(valid, data)
+    for partial in (False, True):
+        try:
+            wvt.decode(blob, path="fuzz.wvt", partial=partial)
+        except FormatError as err:
+            assert "fuzz.wvt" in str(err)
+
+
+_CACHE: dict[str, bytes] = {}
+
+
+def _small_stream(make_cloth) -> bytes:
+    if "s" not in _CACHE:
+        _CACHE["s"] = wvt.encode(make_cloth(frames=20, nx=4), 1e-3, level=3)
+    return _CACHE["s"]
