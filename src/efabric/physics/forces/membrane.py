@@ -85,17 +85,14 @@ def _axis_law(mat, axis, e, modulus, cx, cy, cphi, cn):
 
 
 @njit(cache=True)
-def _density(e, mat, q, delta, moduli, curved, cx, cy, cphi, cn):
-    """Energy density psi (J/m^2), its gradient s and Hessian h in (E11, E22, gamma)."""
-    s = np.zeros(3)
-    h = np.zeros((3, 3))
+def _density(e, mat, q, delta, moduli, curved, cx, cy, cphi, cn, s, h):
+    """Energy density psi (J/m^2); writes its gradient s and Hessian h in (E11, E22, gamma)."""
     if not curved[mat]:
-        qm = q[mat]
         for i in range(3):
+            s[i] = q[mat, i, 0] * e[0] + q[mat, i, 1] * e[1] + q[mat, i, 2] * e[2]
             for j in range(3):
-                s[i] += qm[i, j] * e[j]
-                h[i, j] = qm[i, j]
-        return 0.5 * (s[0] * e[0] + s[1] * e[1] + s[2] * e[2]), s, h
+                h[i, j] = q[mat, i, j]
+        return 0.5 * (s[0] * e[0] + s[1] * e[1] + s[2] * e[2])
     q12 = q[mat, 0, 1]
     dl = delta[mat]
     lam1 = np.sqrt(max(1.0 + 2.0 * e[0], _MIN_STRETCH))
@@ -108,11 +105,20 @@ def _density(e, mat, q, delta, moduli, curved, cx, cy, cphi, cn):
     s[0] = n1 / lam1
     s[1] = n2 / lam2
     s[2] = fg
+    h[:] = 0.0
     h[0, 0] = k1 / (dl * lam1 * lam1) - n1 / lam1**3
     h[1, 1] = k2 / (dl * lam2 * lam2) - n2 / lam2**3
     h[0, 1] = h[1, 0] = q12 / (lam1 * lam2)
     h[2, 2] = kg
-    return (p1 + p2) / dl + q12 * (lam1 - 1.0) * (lam2 - 1.0) + pg, s, h
+    return (p1 + p2) / dl + q12 * (lam1 - 1.0) * (lam2 - 1.0) + pg
+
+
+@njit(cache=True)
+def _matvec(a, x, out, transpose):
+    for i in range(3):
+        out[i] = 0.0
+        for j in range(3):
+            out[i] += (a[j, i] if transpose else a[i, j]) * x[j]
 
 
 @njit(cache=True)
@@ -135,17 +141,20 @@ def membrane_elements(x, tris, l2, rinv, area, tri_mat, q, delta, moduli, curved
     eb = (1, 2, 0)
     d = np.zeros((3, 3))
     eps = np.zeros(3)
+    e = np.zeros(3)
+    s = np.zeros(3)
+    w = np.zeros(3)
+    tens = np.zeros(3)
+    h = np.zeros((3, 3))
+    g = np.zeros((3, 3))
     for t in range(m):
         for k in range(3):
             for c in range(3):
                 d[k, c] = x[tris[t, eb[k]], c] - x[tris[t, ea[k]], c]
             eps[k] = (d[k, 0] ** 2 + d[k, 1] ** 2 + d[k, 2] ** 2 - l2[t, k]) / (2.0 * l2[t, k])
-        e = rinv[t] @ eps
-        mat = tri_mat[t]
-        psi, s, h = _density(e, mat, q, delta, moduli, curved, cx, cy, cphi, cn)
-        energy[t] = area[t] * psi
-        w = rinv[t].T @ s
-        tens = np.zeros(3)
+        _matvec(rinv[t], eps, e, False)
+        energy[t] = area[t] * _density(e, tri_mat[t], q, delta, moduli, curved, cx, cy, cphi, cn, s, h)
+        _matvec(rinv[t], s, w, True)
         for k in range(3):
             tens[k] = area[t] * w[k] / l2[t, k]
             for c in range(3):
@@ -154,9 +163,16 @@ def membrane_elements(x, tris, l2, rinv, area, tri_mat, q, delta, moduli, curved
         if not want_hessian:
             continue
         if project:
-            h = _psd(h)
-            tens = np.maximum(tens, 0.0)
-        g = rinv[t].T @ h @ rinv[t]
+            h[:] = _psd(h)
+            for k in range(3):
+                tens[k] = max(tens[k], 0.0)
+        for k in range(3):  # g = R^-T h R^-1: the constitutive tangent in edge-strain space
+            for j in range(3):
+                acc = 0.0
+                for a in range(3):
+                    for b in range(3):
+                        acc += rinv[t, a, k] * h[a, b] * rinv[t, b, j]
+                g[k, j] = acc
         for k in range(3):
             for j in range(3):
                 mkj = area[t] * g[k, j] / (l2[t, k] * l2[t, j])

@@ -44,7 +44,8 @@ def constraint_projection(model: ClothModel, constraints) -> sp.csr_matrix:
     else:
         mask = model.fixed if constraints is None else np.asarray(constraints, dtype=bool)
         blocks = np.where(mask[:, None, None], 0.0, np.eye(3))
-    return sp.block_diag(list(blocks), format="csr") if n else sp.csr_matrix((0, 0))
+    return sp.bsr_matrix((np.asarray(blocks, dtype=float), np.arange(n), np.arange(n + 1)),
+                         shape=(3 * n, 3 * n)).tocsr()
 
 
 def _linear_step(k: sp.csr_matrix, s: sp.csr_matrix, rhs: np.ndarray, mu: float) -> np.ndarray | None:
