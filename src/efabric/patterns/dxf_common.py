@@ -1,0 +1,223 @@
+"""What both DXF flavours share: opening a file, unit scales, flattening curves, chaining open
+curves end to end into closed loops."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import ezdxf
+import numpy as np
+
+from efabric.errors import PatternError
+from efabric.patterns.pieces import polygon_area
+
+UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "inch": 0.0254, "in": 0.0254, "ft": 0.3048}
+# $INSUNITS codes (DXF reference) of the units above
+INSUNITS = {1: "inch", 2: "ft", 4: "mm", 5: "cm", 6: "m"}
+CURVE_TYPES = {"LINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE", "LWPOLYLINE", "POLYLINE"}
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A flattened DXF curve in metres and the entity it came from (for messages)."""
+
+    points: np.ndarray
+    closed: bool
+    label: str
+
+
+def open_dxf(path: str | Path) -> ezdxf.document.Drawing:
+    """Read a DXF file; any failure becomes one PatternError naming the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise PatternError("no such file", path=path)
+    try:
+        return ezdxf.readfile(str(p))
+    except Exception as exc:  # ezdxf raises many kinds on foreign or truncated input
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise PatternError(f"not a readable DXF file ({reason})", path=path) from None
+
+
+def unit_scale(units: str, path: str | Path) -> float:
+    """Metres per file unit for a unit name (mm, cm, m, inch, ft)."""
+    try:
+        return UNIT_SCALE[units.strip().lower()]
+    except KeyError:
+        raise PatternError(
+            f"unknown units {units!r} (use one of {', '.join(UNIT_SCALE)})", path=path
+        ) from None
+
+
+def entity_label(entity) -> str:
+    """`LINE #1F on layer 1`: how messages name an entity."""
+    return f"{entity.dxftype()} #{entity.dxf.handle} on layer {entity.dxf.layer}"
+
+
+def entity_points(entity, tol: float) -> list:
+    """Points along a curve entity in WCS file units, chords within `tol` of the curve.
+
+    Arcs, circles, ellipses and splines are sampled on the exact curve (ezdxf's own flattening);
+    polylines are exploded into their lines and bulge arcs; straight segments keep their end points.
+    """
+    kind = entity.dxftype()
+    if kind == "LINE":
+        return [entity.dxf.start, entity.dxf.end]
+    if kind in ("ARC", "CIRCLE"):
+        return list(entity.flattening(sagitta=tol))
+    if kind in ("ELLIPSE", "SPLINE"):
+        return list(entity.flattening(distance=tol))
+    if kind in ("LWPOLYLINE", "POLYLINE"):
+        pts: list = []
+        for part in entity.virtual_entities():
+            seg = entity_points(part, tol)
+            pts.extend(seg[1:] if pts else seg)
+        return pts
+    raise PatternError(f"{kind} is not a curve", item=entity_label(entity))
+
+
+def flatten(entity, scale: float, chord_tolerance: float) -> Curve:
+    """Polyline approximation of a curve entity in metres; chords deviate at most `chord_tolerance` m."""
+    label = entity_label(entity)
+    try:
+        pts = np.array([(v.x, v.y) for v in entity_points(entity, chord_tolerance / scale)], dtype=float)
+    except PatternError:
+        raise
+    except Exception as exc:  # malformed entities fail inside ezdxf in many ways
+        raise PatternError(f"cannot read the curve ({exc})", item=label) from None
+    if len(pts) == 0 or not np.all(np.isfinite(pts)):
+        raise PatternError("curve without usable points", item=label)
+    pts = dedupe(pts * scale)
+    closed = bool(getattr(entity, "closed", False) or getattr(entity, "is_closed", False))
+    closed = closed or entity.dxftype() == "CIRCLE" or (len(pts) > 2 and _same(pts[0], pts[-1], 0.0))
+    if closed and len(pts) > 1 and _same(pts[0], pts[-1], 0.0):
+        pts = pts[:-1]
+    return Curve(pts, closed, label)
+
+
+def _same(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    return float(np.hypot(*(a - b))) <= tol
+
+
+def dedupe(points: np.ndarray, tol: float = 0.0) -> np.ndarray:
+    """Points with consecutive repeats (within tol) removed."""
+    if len(points) < 2:
+        return points
+    step = np.hypot(*np.diff(points, axis=0).T)
+    return points[np.concatenate([[True], step > tol])]
+
+
+def chain_loops(
+    curves: list[Curve], tol: float, path: str | Path, item: str | None = None
+) -> list[np.ndarray]:
+    """Closed loops from closed curves plus open curves joined end to end (gaps up to `tol` m).
+
+    Open curves are joined greedily at the nearest free end; a chain that cannot close raises
+    PatternError naming the entity where it stops and the gap.
+    """
+    loops = [c.points for c in curves if c.closed and len(c.points) >= 3]
+    loose = [c for c in curves if not (c.closed and len(c.points) >= 3)]
+    while loose:
+        first = loose.pop(0)
+        chain, last_label = [first.points], first.label
+        while True:
+            head, tail = chain[0][0], chain[-1][-1]
+            if len(chain) > 1 or len(chain[0]) > 2:
+                if _same(head, tail, tol) and sum(len(c) for c in chain) - len(chain) + 1 > 3:
+                    break
+            k, flip, gap = _nearest_end(loose, tail)
+            if gap > tol:
+                close_gap = float(np.hypot(*(head - tail)))
+                gap = min(gap, close_gap)
+                where = f"{tail[0]:.6g}, {tail[1]:.6g} m"
+                raise PatternError(
+                    f"boundary does not close: gap of {gap * 1e3:.4g} mm at ({where}) after {last_label}"
+                    f" (tolerance {tol * 1e3:.4g} mm)",
+                    path=path,
+                    item=item or last_label,
+                )
+            nxt = loose.pop(k)
+            chain.append(nxt.points[::-1] if flip else nxt.points)
+            last_label = nxt.label
+        pts = np.concatenate([chain[0]] + [c[1:] for c in chain[1:]])
+        loops.append(dedupe(pts[:-1], 0.0))
+    return loops
+
+
+def chain_junctions(curves: list[Curve], loop: np.ndarray, tol: float) -> list[int]:
+    """Indices of loop vertices where two of the open curves met (Gerber's turn points)."""
+    ends = [c.points[[0, -1]] for c in curves if not c.closed]
+    if not ends:
+        return []
+    ends = np.concatenate(ends)
+    return snap_indices(loop, ends, tol)
+
+
+def snap_indices(loop: np.ndarray, points: np.ndarray, tol: float) -> list[int]:
+    """Sorted unique indices of the loop vertex nearest each of `points`, for those within `tol`."""
+    if len(points) == 0:
+        return []
+    d = np.hypot(loop[:, None, 0] - points[None, :, 0], loop[:, None, 1] - points[None, :, 1])
+    near = d.min(axis=0) <= tol
+    return sorted(set(d.argmin(axis=0)[near].tolist()))
+
+
+def _nearest_end(curves: list[Curve], point: np.ndarray) -> tuple[int, bool, float]:
+    """(index, reversed?, distance) of the curve end nearest `point`; distance inf when none."""
+    best = (-1, False, np.inf)
+    for k, c in enumerate(curves):
+        for flip, end in ((False, c.points[0]), (True, c.points[-1])):
+            d = float(np.hypot(*(end - point)))
+            if d < best[2]:
+                best = (k, flip, d)
+    return best
+
+
+def clean_loop(loop: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The loop with vertices closer than `tol` to the previous kept one merged, and without
+    out-and-back spikes (a -> b -> a, Gerber's slit notches); returns it and the spike bases.
+
+    Real exports carry sub-tolerance zig-zags that would otherwise make the outline cross itself.
+    """
+    kept = [loop[0]]
+    for q in loop[1:]:
+        if not _same(q, kept[-1], tol):
+            kept.append(q)
+    while len(kept) > 3 and _same(kept[-1], kept[0], tol):
+        kept.pop()
+    return _remove_spikes(kept, tol)
+
+
+def _remove_spikes(points: list, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    pts = [tuple(q) for q in points]
+    bases = []
+    i = 0
+    while len(pts) > 3 and i < len(pts):
+        n = len(pts)
+        prev, nxt = np.array(pts[(i - 1) % n]), np.array(pts[(i + 1) % n])
+        if _same(prev, nxt, tol):
+            bases.append(pts[(i - 1) % n])
+            for k in sorted({i % n, (i + 1) % n}, reverse=True):
+                del pts[k]
+            i = max(i - 2, 0)
+        else:
+            i += 1
+    return np.array(pts, dtype=float), np.array(bases, dtype=float).reshape(-1, 2)
+
+
+def counter_clockwise(loop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The loop made counter-clockwise and the map old index -> new index."""
+    n = len(loop)
+    if polygon_area(loop) >= 0:
+        return loop, np.arange(n)
+    return loop[::-1].copy(), (n - 1) - np.arange(n)
+
+
+def point_in_polygon(point: np.ndarray, poly: np.ndarray) -> bool:
+    """Even-odd rule ray casting."""
+    x, y = point
+    a, b = poly, np.roll(poly, -1, axis=0)
+    straddle = (a[:, 1] > y) != (b[:, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return bool(np.count_nonzero(straddle & (x < xc)) % 2)

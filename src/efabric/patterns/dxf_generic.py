@@ -1,0 +1,100 @@
+"""Generic CAD DXF: closed contours (polylines with bulges, LINE/ARC chains, circles, ellipses,
+splines) become pieces; contours nested inside another become its holes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from efabric.errors import PatternError
+from efabric.patterns.dxf_common import (
+    CURVE_TYPES,
+    INSUNITS,
+    Curve,
+    chain_loops,
+    clean_loop,
+    counter_clockwise,
+    flatten,
+    point_in_polygon,
+    unit_scale,
+)
+from efabric.patterns.pieces import Pattern, Piece, polygon_area
+from efabric.patterns.validate import check_outline
+
+
+def file_units(doc, path: str | Path, units: str | None) -> str:
+    """`units` if given, else the unit named by $INSUNITS; PatternError when neither is known."""
+    if units is not None:
+        unit_scale(units, path)
+        return units.strip().lower()
+    code = doc.header.get("$INSUNITS", 0)
+    if code in INSUNITS:
+        return INSUNITS[code]
+    raise PatternError(
+        f"the file does not state its units ($INSUNITS = {code}); pass --units mm|cm|m|inch|ft",
+        path=path,
+    )
+
+
+def curve_entities(layout):
+    """Curve entities of a layout, with block references expanded into their placed content."""
+    for e in layout:
+        kind = e.dxftype()
+        if kind == "INSERT":
+            yield from _expanded(e)
+        elif kind in CURVE_TYPES:
+            yield e
+
+
+def _expanded(insert, depth: int = 0):
+    if depth > 16:
+        return
+    for e in insert.virtual_entities():
+        if e.dxftype() == "INSERT":
+            yield from _expanded(e, depth + 1)
+        elif e.dxftype() in CURVE_TYPES:
+            yield e
+
+
+def nest(loops: list[np.ndarray]) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """Group loops into (outline, holes): a loop inside an odd number of others is a hole of the
+    smallest loop enclosing it; loops inside an even number (0, 2, ...) are outlines."""
+    order = sorted(range(len(loops)), key=lambda k: -abs(polygon_area(loops[k])))
+    loops = [loops[k] for k in order]
+    parents: list[list[int]] = [
+        [j for j in range(k) if point_in_polygon(loops[k][0], loops[j])] for k in range(len(loops))
+    ]
+    outlines = {k: [] for k in range(len(loops)) if len(parents[k]) % 2 == 0}
+    for k, ps in enumerate(parents):
+        if len(ps) % 2 == 1:
+            outlines[max(ps)].append(loops[k])  # sorted by area: the last enclosing loop is the smallest
+    return [(loops[k], holes) for k, holes in outlines.items()]
+
+
+def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: float) -> Pattern:
+    """Pieces from every closed contour of the model space, lengths in metres, grain +y."""
+    unit = file_units(doc, path, units)
+    scale = unit_scale(unit, path)
+    curves: list[Curve] = []
+    for e in curve_entities(doc.modelspace()):
+        try:
+            curves.append(flatten(e, scale, chord_tolerance))
+        except PatternError as exc:
+            raise PatternError(exc.problem, path=path, item=exc.item) from None
+    if not curves:
+        raise PatternError(
+            "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
+        )
+    loops = chain_loops(curves, chord_tolerance, path)
+    stem = Path(path).stem
+    groups = nest(loops)
+    pattern = Pattern(source=str(path), units=unit)
+    for k, (outline, holes) in enumerate(groups):
+        name = stem if len(groups) == 1 else f"{stem}_{k + 1}"
+        outline = counter_clockwise(clean_loop(outline, chord_tolerance / 2)[0])[0]
+        check_outline(name, outline, path)
+        for h in holes:
+            check_outline(f"{name} hole", h, path)
+        pattern.add(Piece(name=name, outline=outline, holes=tuple(counter_clockwise(h)[0] for h in holes)))
+    return pattern
