@@ -1,0 +1,61 @@
+"""Dressing loop: a tube made of two seamed rectangles closes around a cylinder body."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import trimesh
+
+from efabric.garment.assemble import GarmentCloth, assemble_garment
+from efabric.garment.dressing import Dresser
+from efabric.garment.placement import Placement, place_piece
+from efabric.garment.scene import Scene
+from efabric.patterns.mesh import PieceMesh
+from efabric.physics.collision.checks import count_inside
+from efabric.physics.grid import rectangle_mesh
+from efabric.physics.material import load_material
+
+
+def _cylinder_body():
+    mesh = trimesh.creation.cylinder(radius=0.15, height=1.6, sections=48)
+    mesh.apply_translation([0, 0, 0.8])
+    return SimpleNamespace(vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces),
+                           landmarks={"waist": np.array([0.0, 0.0, 1.0])})
+
+
+def _tube(body) -> GarmentCloth:
+    width, height = np.pi * 0.16, 0.3
+    v, t = rectangle_mesh(width, height, 10, 6)
+    on_edge = np.isclose(v[:, 0], 0) | np.isclose(v[:, 0], width) | np.isclose(v[:, 1], 0) | np.isclose(
+        v[:, 1], height)
+    b = np.flatnonzero(on_edge)
+    c = v.mean(axis=0)
+    b = b[np.argsort(np.arctan2(v[b, 1] - c[1], v[b, 0] - c[0]))]
+    none = np.zeros(0, dtype=np.int64)
+    meshes = {k: PieceMesh(k, v, t, b, (), (0.0, 1.0), none) for k in ("front", "back")}
+    pos = {k: place_piece(v, (0.0, 1.0), Placement(k, "waist", clearance=0.03), body) for k in meshes}
+    mat = load_material("cotton-shirting")
+    cloth = assemble_garment(meshes, [], {"front": mat, "back": mat}, pos)
+    left = np.flatnonzero(np.isclose(v[:, 0], 0))
+    right = np.flatnonzero(np.isclose(v[:, 0], width))
+    left, right = left[np.argsort(v[left, 1])], right[np.argsort(v[right, 1])]
+    n = len(v)
+    pairs = np.vstack([np.column_stack([right, n + left]), np.column_stack([left, n + right])])
+    return GarmentCloth(cloth.model, cloth.positions, pairs, cloth.belt, cloth.offsets)
+
+
+def test_two_seamed_rectangles_close_into_a_tube():
+    body = _cylinder_body()
+    cloth = _tube(body)
+    dresser = Dresser(cloth, body.vertices, body.faces, Scene())
+    assert dresser.largest_seam_gap() > 0.03
+    frames = []
+    dresser.simulate(0.6, 1 / 60, 10, on_frame=lambda t, x: frames.append(x))
+    run = dresser.run
+    assert dresser.largest_seam_gap() < 1e-3
+    assert len(run.pairs) == 0 and run.merges >= 1
+    assert run.model.n_vertices == cloth.model.n_vertices - len(cloth.seam_pairs)
+    # frames keep every original particle; the tube's hinges now cross the seams
+    assert all(f.shape == (cloth.model.n_vertices, 3) for f in frames)
+    assert len(run.model.hinges) > len(cloth.model.hinges)
+    assert np.all(np.isfinite(run.state.x))
+    assert count_inside(run.state.x, body.vertices, body.faces) == 0
