@@ -14,6 +14,7 @@ from pathlib import Path
 
 from efabric.errors import FormatError
 from efabric.patterns.seams import BoundaryRange, Seam
+from efabric.patterns.textfile import read_text, write_text
 
 HEADER = "# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
 
@@ -105,14 +106,9 @@ def parse_seam_file(text: str, path: str | Path = "") -> SeamFile:
 
 def read_seam_file(path: str | Path) -> SeamFile:
     """Read a .seam file."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as ex:
-        raise FormatError(f"cannot read: {ex}", path=path) from None
-    return parse_seam_file(text, path)
+    return parse_seam_file(read_text(path), path)
 
 
 def write_seam_file(path: str | Path, data: SeamFile) -> None:
     """Write a .seam file (UTF-8)."""
-    text = format_seam_file(data)
-    Path(path).write_text(text, encoding="utf-8", newline="\n")
+    write_text(path, format_seam_file(data))
