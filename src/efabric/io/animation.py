@@ -111,6 +111,19 @@ class Animation:
             raise IndexError(f"frame {frame} is outside 0..{self.n_frames - 1}")
         return k
 
+    def piece_triangles(self) -> list[tuple[int, str, np.ndarray]]:
+        """(piece number, name, its triangles) for every piece that has triangles (piece of corner 0)."""
+        tri_piece = self.topology.piece[self.triangles[:, 0]]
+        out = [(p, name, self.triangles[tri_piece == p]) for p, name in enumerate(self.topology.piece_names)]
+        return [item for item in out if len(item[2])]
+
+    def frame_list(self, frames: list[int] | None) -> list[int]:
+        """Checked frame numbers to export: all frames when None; at least one."""
+        chosen = list(range(self.n_frames)) if frames is None else [self.frame_index(k) for k in frames]
+        if not chosen:
+            raise ValueError("the animation has no frames to export")
+        return chosen
+
 
 def raw_float32_bytes(anim: Animation) -> int:
     """Size of the positions alone as float32 xyz: the reference for compression ratios."""

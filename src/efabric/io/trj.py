@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 
 from efabric.errors import FormatError
 from efabric.io.animation import FIELD_LOCATIONS, Animation, Topology
+from efabric.io.outputs import atomic_file
 
 MAGIC = b"\x89EFTRJ\r\n"
 VERSION = 1
@@ -122,6 +122,17 @@ def _header(topo: Topology) -> bytes:
     return head + bytes(size - len(head))
 
 
+def _record(dtype: np.dtype, time: float, positions: np.ndarray, fields: dict[str, np.ndarray]) -> bytes:
+    rec = np.zeros(1, dtype=dtype)
+    rec["time"] = time
+    rec["positions"] = positions
+    for name, values in fields.items():
+        rec[f"field:{name}"] = np.asarray(values, dtype=np.float32).reshape(-1)
+    raw = bytearray(rec.tobytes())
+    raw[-4:] = struct.pack("<I", zlib.crc32(raw[:-4]))
+    return bytes(raw)
+
+
 class TrajectoryWriter:
     """Appends frames to a .trj file as a simulation runs; each frame is flushed when written.
 
@@ -146,14 +157,7 @@ class TrajectoryWriter:
         fields = fields or {}
         if set(fields) != set(self.topology.fields):
             raise ValueError(f"frame fields {sorted(fields)} differ from {sorted(self.topology.fields)}")
-        rec = np.zeros(1, dtype=self._dtype)
-        rec["time"] = time
-        rec["positions"] = positions
-        for name, values in fields.items():
-            rec[f"field:{name}"] = np.asarray(values, dtype=np.float32).reshape(-1)
-        raw = bytearray(rec.tobytes())
-        raw[-4:] = struct.pack("<I", zlib.crc32(raw[:-4]))
-        self._file.write(raw)
+        self._file.write(_record(self._dtype, time, positions, fields))
         self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
@@ -171,18 +175,15 @@ class TrajectoryWriter:
 
 
 def write_trj(path: str | Path, anim: Animation) -> None:
-    """Write a whole animation; the file appears complete or not at all (temporary file, then rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
-    os.close(fd)
-    try:
-        with TrajectoryWriter(tmp, anim.topology) as w:
-            for k in range(anim.n_frames):
-                w.write(float(anim.times[k]), anim.positions[k], {n: v[k] for n, v in anim.fields.items()})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write a whole animation; the file appears complete or not at all."""
+    if anim.n_frames > 1 and not np.all(np.diff(anim.times) > 0):
+        raise ValueError("frame times must increase")
+    dtype = _record_dtype(anim.topology)
+    with atomic_file(path) as fh:
+        fh.write(_header(anim.topology))
+        for k in range(anim.n_frames):
+            fh.write(_record(dtype, float(anim.times[k]), anim.positions[k],
+                             {n: v[k] for n, v in anim.fields.items()}))
 
 
 class TrajectoryReader:

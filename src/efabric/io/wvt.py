@@ -11,9 +11,7 @@ the maximum Euclidean vertex error before returning. Any prefix of whole chunks 
 from __future__ import annotations
 
 import math
-import os
 import struct
-import tempfile
 import warnings
 import zlib
 from dataclasses import dataclass, replace
@@ -26,6 +24,7 @@ import zstandard
 from efabric.errors import FormatError
 from efabric.io.animation import Animation, Topology, max_vertex_error, rms_vertex_error
 from efabric.io.mesh_prediction import Predictors, predictors, reconstruct, residuals
+from efabric.io.outputs import atomic_file
 from efabric.io.trj import Cursor, pack_topology, unpack_topology
 
 MAGIC = b"\x89EFWVT\r\n"
@@ -388,6 +387,17 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
     return Decoded(anim, header, read, read == header.n_chunks)
 
 
+def read_header(data: bytes | memoryview, *, path: str | Path | None = None) -> WvtHeader:
+    """Only the HEAD chunk: topology, times and the codec figures."""
+    stream = _chunks(data, path, partial=True)
+    n_chunks = next(stream)
+    for tag, _index, raw in stream:
+        if tag != _HEAD:
+            break
+        return _parse_head(raw, path, n_chunks)
+    raise FormatError("truncated or damaged before the end of the HEAD chunk", path=path, item="HEAD chunk")
+
+
 def _expected_chunk(read: int, header: WvtHeader | None) -> tuple[bytes, int]:
     if header is None:
         return (_HEAD, 0)
@@ -420,15 +430,8 @@ def read_wvt(path: str | Path, *, partial: bool = False) -> Decoded:
 
 def write_wvt(path: str | Path, data: bytes) -> None:
     """Write encoded bytes; the file appears complete or not at all."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as fh:
+        fh.write(data)
 
 
 def chunk_boundaries(data: bytes) -> list[int]:
