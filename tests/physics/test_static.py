@@ -99,3 +99,44 @@ def test_non_finite_forces_raise_divergence_naming_the_step():
     model, x0 = _strip()
     with pytest.raises(SolverDivergence, match="load step 1, iteration 0"):
         solve_static(model, [MembraneForce(model), _Poison()], x0)
+
+
+def test_tip_loaded_cantilever_converges_in_few_newton_steps_per_load_step():
+    """Stiff membrane plus soft bending, large rotation: the non-monotone Newton must cope."""
+    from efabric.physics.forces.bending import BendingForce, mirror_points
+
+    ea, ei, width = 2 * np.sqrt(3) * 1e-3, 2 * np.sqrt(3) * 1e-9, 0.05
+    mat = Material(name="e", areal_density=0.1, thickness=1e-3, stretch_warp=ea, stretch_weft=ea,
+                   shear=ea / 2.6, poisson_warp_weft=0.0, bending_warp=ei, bending_weft=ei, bending_bias=ei)
+    verts, tris = rectangle_mesh(1.0, width, 16, 1)
+    model = build_cloth_model(verts, tris, mat)
+    x0 = np.column_stack([verts, np.zeros(len(verts))])
+    left = np.flatnonzero(verts[:, 0] == 0)
+    right = np.flatnonzero(np.isclose(verts[:, 0], 1.0))
+    clamp = model.edges[np.all(np.isin(model.edges, left), axis=1)]
+    bending = BendingForce(model, clamped_edges=clamp, clamp_points=mirror_points(model, clamp, x0))
+    tip = 5 * ei * width  # lambda = P L^2 / EI = 5
+    loads = PointLoads(right, np.tile([0.0, 0.0, -tip / 2], (2, 1)))
+    res = solve_static(model, [MembraneForce(model), bending], x0, loads=[loads], constraints=np.isin(
+        np.arange(model.n_vertices), left), load_steps=5, max_iter=40)
+    assert res.converged
+    assert res.iterations <= 5 * 25
+    assert -res.x[right, 2].mean() > 0.5  # a large deflection (elastica: v/L = 0.71), not the flat start
+    assert res.residual <= 1e-8 * tip
+
+
+def test_wind_equilibrium_with_the_residual_merit():
+    from efabric.physics.forces.loads import Wind
+
+    model, x0 = _strip(length=0.2, width=0.2, nx=4, ny=4)
+    edge = np.zeros(model.n_vertices, dtype=bool)
+    edge[model.edges[model.edge_triangles[:, 1] < 0].ravel()] = True
+    wind = Wind(model, [0.0, 0.0, 5.0], drag_coefficient=1.0)
+    x0 = x0 + [0.0, 0.0, 0.0]
+    x0[~edge, 2] = 1e-3  # off the flat state, where drag and membrane are both smooth
+    res = solve_static(model, [MembraneForce(model)], x0, loads=[wind], constraints=edge, load_steps=2,
+                       merit="residual", max_iter=60)
+    assert res.converged and res.x[:, 2].max() > 1e-3
+    total_wind = wind.evaluate(res.x, 0 * x0, 0.0).forces
+    internal = MembraneForce(model).evaluate(res.x, 0 * x0, 0.0).forces
+    assert internal[edge].sum(axis=0)[2] == pytest.approx(total_wind[~edge].sum(axis=0)[2], rel=1e-6)

@@ -67,9 +67,10 @@ def solve_static(
     loads: Sequence[ForceTerm] = (),
     constraints: VertexConstraints | np.ndarray | None = None,
     load_steps: int = 1,
-    tol: float = 1e-9,
-    atol: float = 1e-12,
+    tol: float = 1e-8,
+    atol: float = 0.0,
     max_iter: int = 50,
+    merit: str = "energy",
 ) -> StaticResult:
     """Equilibrium of internal `forces` plus external `loads` ramped over `load_steps` steps.
 
@@ -77,6 +78,8 @@ def solve_static(
     full external load and the residual at x0 on the free directions (N). Raises
     SolverDivergence naming the load step and iteration on non-finite values or a failed search.
     """
+    if merit not in ("energy", "residual"):
+        raise ValueError(f"merit must be 'energy' or 'residual', got {merit!r}")
     x = np.array(x0, dtype=float)
     if x.shape != (model.n_vertices, 3):
         raise ValueError(f"x0 must have shape ({model.n_vertices}, 3), got {x.shape}")
@@ -87,7 +90,7 @@ def solve_static(
 
     def residual(pos: np.ndarray, jacobian: bool = False):
         r = sum_forces(terms, pos, v, 0.0, jacobian)
-        return s @ r.forces.ravel(), r.dfdx
+        return s @ r.forces.ravel(), r.dfdx, r.energy
 
     for term in ramp:
         term.factor = 1.0
@@ -96,6 +99,7 @@ def solve_static(
         term.factor = 0.0
     ref = max(full_load, np.abs(residual(x)[0]).max(initial=0.0))
     target = max(atol, tol * ref)
+    extent = float(np.ptp(x, axis=0).max(initial=0.0)) or 1.0
     history: list[tuple[int, int, float]] = []
     iterations = 0
     res_norm = 0.0
@@ -104,10 +108,12 @@ def solve_static(
         for term in ramp:
             term.factor = step / load_steps
         converged = False
+        best = None
+        budget = _WATCHDOG
         for it in range(max_iter + 1):
-            r, dfdx = residual(x, jacobian=True)
+            r, dfdx, energy = residual(x, jacobian=True)
             res_norm = float(np.abs(r).max(initial=0.0))
-            if not np.isfinite(res_norm):
+            if not (np.isfinite(res_norm) and np.isfinite(energy)):
                 raise SolverDivergence(f"non-finite forces at load step {step}, iteration {it}")
             history.append((step, it, res_norm))
             if res_norm <= target:
@@ -115,29 +121,74 @@ def solve_static(
                 break
             if it == max_iter:
                 break
-            x = _newton_update(x, r, dfdx, s, residual, step, it)
+            value = energy if merit == "energy" else float(np.linalg.norm(r))
+            if best is None or value < best[0]:
+                best, budget = (value, x, r, dfdx, energy), _WATCHDOG
+            elif budget == 0:  # full steps stopped paying off: back to the best point
+                _, x, r, dfdx, energy = best
+                budget = -1
+            k = _tangent(dfdx, x.size)
+            if budget > 0:
+                dx = _descent_direction(k, s, r)
+                if dx is not None and np.abs(dx).max() <= 1e-14 * extent:
+                    converged = True  # the remaining residual is round-off
+                    break
+                trial = None if dx is None else x + dx.reshape(x.shape)
+                if trial is not None and np.all(np.isfinite(residual(trial)[0])):
+                    x, budget = trial, budget - 1
+                    iterations += 1
+                    continue
+            x = _newton_update(x, r, k, energy, s, residual, merit, step, it)
+            budget = _WATCHDOG
+            best = None
             iterations += 1
     return StaticResult(x, iterations, res_norm, converged, history)
 
 
-def _newton_update(x, r, dfdx, s, residual, step, it) -> np.ndarray:
-    """One damped Newton step with a Levenberg shift and backtracking on ||S f||_2."""
-    n3 = x.size
-    k = sp.csr_matrix((n3, n3)) if dfdx is None else -dfdx.tocsr()
-    r2 = float(np.linalg.norm(r))
-    shift = 1e-8 * max(float(np.abs(k.diagonal()).max(initial=0.0)), 1e-12)
-    mu = 0.0
-    for _attempt in range(12):
+_WATCHDOG = 6  # full Newton steps allowed without improving the merit (non-monotone search)
+
+
+def _tangent(dfdx, n3: int) -> sp.csr_matrix:
+    return sp.csr_matrix((n3, n3)) if dfdx is None else -dfdx.tocsr()
+
+
+def _shift_scale(k: sp.csr_matrix) -> float:
+    return 1e-8 * max(float(np.abs(k.diagonal()).max(initial=0.0)), 1e-300)
+
+
+def _descent_direction(k, s, r, mu: float = 0.0) -> np.ndarray | None:
+    """The (shifted) Newton direction, shifting until it descends (dx . f > 0); None if none."""
+    shift = _shift_scale(k)
+    for _attempt in range(16):
         dx = _linear_step(k, s, r, mu)
-        if dx is None or (mu == 0.0 and float(dx @ r) <= 0.0):
-            mu = shift if mu == 0.0 else 10.0 * mu
-            continue
-        alpha = 1.0
-        for _ in range(20):
-            trial = x + alpha * dx.reshape(x.shape)
-            rt = residual(trial)[0]
-            if np.all(np.isfinite(rt)) and np.linalg.norm(rt) < (1.0 - 1e-4 * alpha) * r2:
-                return trial
-            alpha *= 0.5
+        if dx is not None and float(dx @ r) > 0.0:
+            return dx
         mu = shift if mu == 0.0 else 10.0 * mu
+    return None
+
+
+def _newton_update(x, r, k, energy, s, residual, merit, step, it) -> np.ndarray:
+    """One monotone damped Newton step: Levenberg shift and backtracking on the merit.
+
+    merit "energy": Armijo decrease of the total energy (f = -grad E on the free directions);
+    merit "residual": decrease of ||S f||_2 (for non-conservative loads such as wind).
+    """
+    r2 = float(np.linalg.norm(r))
+    mu = 0.0
+    for _attempt in range(8):
+        dx = _descent_direction(k, s, r, mu)
+        if dx is None:
+            break
+        slope = float(dx @ r)
+        alpha = 1.0
+        for _ in range(30):
+            trial = x + alpha * dx.reshape(x.shape)
+            rt, _, et = residual(trial)
+            if np.all(np.isfinite(rt)) and np.isfinite(et):
+                if merit == "energy" and et <= energy - 1e-4 * alpha * slope:
+                    return trial
+                if merit == "residual" and np.linalg.norm(rt) < (1.0 - 1e-4 * alpha) * r2:
+                    return trial
+            alpha *= 0.5
+        mu = 10.0 * max(mu, _shift_scale(k))
     raise SolverDivergence(f"no descent step at load step {step}, iteration {it} (|f| = {r2:.3g} N)")
