@@ -1,9 +1,12 @@
 """Static equilibrium sum f(x) = 0: Newton with sparse direct solves, line search, load ramp.
 
 Constrained directions (VertexConstraints projections S_i, or a fixed mask) keep their x0
-values: the Newton system is (S K S + (I - S) + mu S) dx = S f with K = -df/dx. mu > 0
-(Levenberg shift) is used when the tangent is indefinite or singular (buckling, compression,
-a flat sheet's out-of-plane direction) or a full step does not reduce the residual.
+values: the Newton system is (S K S + (I - S) + mu S) dx = S f with K = -df/dx. Full Newton
+steps are taken while the merit (total energy, or ||S f|| for non-conservative loads) improves
+within a few steps (a watchdog, which copes with stiff membranes under large rotations);
+otherwise the solver returns to the best point and takes a monotone step with backtracking and,
+where needed, a Levenberg shift mu > 0 (indefinite or singular tangent: buckling, compression,
+a flat sheet's out-of-plane direction).
 """
 
 from __future__ import annotations
