@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from polygon_strategies import star_polygons
 
 from efabric.errors import PatternError
 from efabric.patterns.dxf import list_sizes, read_dxf
@@ -214,22 +215,8 @@ def test_no_curves(tmp_path):
         read_dxf(_save(doc, tmp_path))
 
 
-@st.composite
-def star_polygons(draw):
-    """Star-shaped simple polygons (sorted angles, radii in [20, 200] mm)."""
-    n = draw(st.integers(3, 40))
-    gaps = np.array(draw(st.lists(st.floats(0.05, 1.0), min_size=n, max_size=n)))
-    angles = np.cumsum(gaps) / gaps.sum() * 2 * math.pi
-    radii = np.array(draw(st.lists(st.floats(20.0, 200.0), min_size=n, max_size=n)))
-    pts = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
-    # keep consecutive vertices apart (the reader merges those closer than half the chord tolerance)
-    if np.hypot(*(pts - np.roll(pts, 1, axis=0)).T).min() < 1.0:
-        pts = pts * (1.0 / np.hypot(*(pts - np.roll(pts, 1, axis=0)).T).min())
-    return pts
-
-
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(pts=star_polygons(), reverse=st.booleans())
+@given(pts=star_polygons(20.0, 200.0, min_edge=1.0), reverse=st.booleans())
 def test_random_polygons_keep_their_area(tmp_path, pts, reverse):
     if segment_crossings(pts):
         return
