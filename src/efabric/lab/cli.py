@@ -118,3 +118,29 @@ def tensile_cmd(
         _emit(figures, True)
     else:
         _emit({k: v for k, v in figures.items() if k not in ("strain", "stress_N_per_m")}, False)
+
+
+def _material(spec: str, nonlinear: bool = False):
+    """A library fabric name or fabric TOML file as a Material."""
+    from efabric.lab.library import get_fabric
+
+    return get_fabric(spec).material(nonlinear=nonlinear)
+
+
+MATERIAL_HELP = "Library fabric name (see `efabric lab library`) or a fabric TOML file."
+
+
+@lab_app.command("bending-length")
+def bending_length_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    angle: float = typer.Option(0.0, "--angle", help="Strip direction from the warp, degrees."),
+    plot: str = typer.Option("", "--plot", help="Write a side-view PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """ASTM D1388 option A / FAST-2 cantilever: overhang at the 41.5 deg line, c = O/2, B = w c^3."""
+    from efabric.lab.bending_length import bending_length_test
+
+    result = bending_length_test(_material(material), angle)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)

@@ -1,0 +1,73 @@
+"""What every rig shares: the cloth's force terms, static equilibrium with clamps, reactions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from efabric.errors import SolverDivergence
+from efabric.physics.constraints import VertexConstraints
+from efabric.physics.forces.base import ForceTerm, sum_forces
+from efabric.physics.forces.bending import BendingForce, mirror_points
+from efabric.physics.forces.membrane import MembraneForce
+from efabric.physics.model import ClothModel
+from efabric.physics.solvers.static import solve_static
+
+
+def cloth_forces(model: ClothModel, clamped_edges: np.ndarray | None = None,
+                 x_clamp: np.ndarray | None = None) -> list[ForceTerm]:
+    """Membrane and bending of a specimen; clamped_edges are held in their plane in x_clamp."""
+    if clamped_edges is None or len(clamped_edges) == 0:
+        return [MembraneForce(model), BendingForce(model)]
+    ghosts = mirror_points(model, clamped_edges, x_clamp)
+    return [MembraneForce(model), BendingForce(model, clamped_edges=clamped_edges, clamp_points=ghosts)]
+
+
+def fixed_constraints(n: int, vertices: np.ndarray, axes: tuple[int, ...] = (0, 1, 2)) -> VertexConstraints:
+    """Constraints holding the given coordinate axes of `vertices` (all three: a clamp)."""
+    c = VertexConstraints.free(n)
+    if len(axes) == 3:
+        c.fix(np.asarray(vertices))
+        return c
+    normals = np.zeros((len(vertices), 3))
+    for axis in axes:
+        normals[:] = 0.0
+        normals[:, axis] = 1.0
+        c.slide(np.asarray(vertices), normals)
+    return c
+
+
+def equilibrium(model: ClothModel, terms: list[ForceTerm], x0: np.ndarray, constraints: VertexConstraints,
+                loads: list[ForceTerm] = (), load_steps: int = 1, what: str = "rig", max_iter: int = 300,
+                force_scale: float = 0.0) -> np.ndarray:
+    """Static equilibrium positions from x0 (constrained coordinates keep x0's values).
+
+    `loads` are ramped over `load_steps`; converged at max|f| <= 1e-8 force_scale (N, e.g. the
+    specimen's weight) or the solver's own relative test. Raises SolverDivergence naming the rig.
+    """
+    try:
+        result = solve_static(model, terms, x0, loads=loads, constraints=constraints, load_steps=load_steps,
+                              max_iter=max_iter, atol=max(1e-12, 1e-8 * force_scale))
+    except SolverDivergence as err:
+        raise SolverDivergence(f"{what}: {err.problem}") from err
+    if not result.converged:
+        raise SolverDivergence(f"{what}: static solve did not converge (residual {result.residual:.3g} N)")
+    return result.x
+
+
+def reaction(terms: list[ForceTerm], x: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Force (3,) N the supports exert on `vertices`: minus the sum of the given forces on them."""
+    f = sum_forces(terms, x, np.zeros_like(x), 0.0).forces
+    return -f[np.asarray(vertices)].sum(axis=0)
+
+
+def lift(rest_2d: np.ndarray) -> np.ndarray:
+    """Flat 3D positions (n, 3) of 2D rest coordinates in the z = 0 plane."""
+    return np.column_stack([rest_2d, np.zeros(len(rest_2d))])
+
+
+def boundary_edges_on(model: ClothModel, vertices: np.ndarray) -> np.ndarray:
+    """Boundary edges (k, 2) of the model with both ends in `vertices`."""
+    on = np.zeros(model.n_vertices, dtype=bool)
+    on[np.asarray(vertices)] = True
+    e = model.edges[model.edge_triangles[:, 1] < 0]
+    return e[on[e[:, 0]] & on[e[:, 1]]]

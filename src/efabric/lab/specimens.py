@@ -1,0 +1,72 @@
+"""Specimen meshes for the rigs: rectangular strips (optionally with a rotated lattice) and discs."""
+
+from __future__ import annotations
+
+import numpy as np
+import triangle
+
+from efabric.physics.grid import rectangle_mesh
+
+
+def _boundary_points(length: float, width: float, h: float) -> np.ndarray:
+    """Points every ~h along a length x width rectangle's outline, counter-clockwise from (0, 0)."""
+    nx = max(1, int(round(length / h)))
+    ny = max(1, int(round(width / h)))
+    xs = np.linspace(0.0, length, nx + 1)
+    ys = np.linspace(0.0, width, ny + 1)
+    return np.concatenate([
+        np.column_stack([xs[:-1], np.zeros(nx)]),
+        np.column_stack([np.full(ny, length), ys[:-1]]),
+        np.column_stack([xs[::-1][:-1], np.full(nx, width)]),
+        np.column_stack([np.zeros(ny), ys[::-1][:-1]]),
+    ])
+
+
+def strip_mesh(length: float, width: float, nx: int, ny: int, rotation_deg: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """A length x width strip (x along length): (vertices (n, 2), triangles).
+
+    rotation_deg = 0 gives the structured alternating grid; otherwise the interior is a square
+    lattice of spacing length/nx rotated by that angle, Delaunay-triangulated with the outline.
+    """
+    if abs(rotation_deg) < 1e-12:
+        return rectangle_mesh(length, width, nx, ny)
+    h = length / nx
+    outline = _boundary_points(length, width, h)
+    a = np.radians(rotation_deg)
+    span = int(np.ceil(np.hypot(length, width) / h)) + 1
+    i, j = np.meshgrid(np.arange(-span, span + 1), np.arange(-span, span + 1), indexing="ij")
+    p = np.column_stack([i.ravel(), j.ravel()]) * h
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    p = p @ rot.T + [0.5 * length, 0.5 * width]
+    margin = 0.3 * h
+    inside = ((p[:, 0] > margin) & (p[:, 0] < length - margin)
+              & (p[:, 1] > margin) & (p[:, 1] < width - margin))
+    pts = np.concatenate([outline, p[inside]])
+    k = len(outline)
+    seg = np.column_stack([np.arange(k), (np.arange(k) + 1) % k])
+    out = triangle.triangulate({"vertices": pts, "segments": seg}, "pQ")
+    return out["vertices"], out["triangles"]
+
+
+def disc_mesh(radius: float, inner_radius: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """A disc of `radius` meshed with edge size ~h, with vertices on the circle `inner_radius`.
+
+    Quality Delaunay (min angle 30 deg) via the triangle package; the inner circle is a
+    constraint so that a clamp disc's edge is made of mesh edges.
+    """
+    def circle(r: float) -> np.ndarray:
+        n = max(8, int(np.ceil(2 * np.pi * r / h)))
+        t = np.arange(n) * 2 * np.pi / n
+        return np.column_stack([r * np.cos(t), r * np.sin(t)])
+
+    outer, inner = circle(radius), circle(inner_radius)
+    no, ni = len(outer), len(inner)
+    seg = np.concatenate([
+        np.column_stack([np.arange(no), (np.arange(no) + 1) % no]),
+        no + np.column_stack([np.arange(ni), (np.arange(ni) + 1) % ni]),
+    ])
+    area = 0.5 * h * h  # about sqrt(3)/4 h^2 per equilateral triangle, with some slack
+    out = triangle.triangulate({"vertices": np.concatenate([outer, inner]), "segments": seg},
+                               f"pq30a{area:.12f}Q")
+    return out["vertices"], out["triangles"]
