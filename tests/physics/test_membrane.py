@@ -27,11 +27,12 @@ def _sheet(material, warp_angle=0.3, nx=4, ny=3, seed=0):
     return model, np.column_stack([verts, np.zeros(len(verts))])
 
 
-def _cst_stvk(model, x, q):
+def _cst_stvk(model, x, q_per_triangle):
     """Independent CST: F = Ds Dm^-1 in each triangle's material frame, S = Q E, f = -A P Dm^-T."""
     forces = np.zeros_like(x)
     energy = 0.0
-    for tri, rest in zip(model.triangles, model.rest_tri_uv, strict=True):
+    q_all = np.broadcast_to(q_per_triangle, (model.n_triangles, 3, 3))
+    for tri, rest, q in zip(model.triangles, model.rest_tri_uv, q_all, strict=True):
         dm = np.column_stack([rest[1] - rest[0], rest[2] - rest[0]])
         ds = np.column_stack([x[tri[1]] - x[tri[0]], x[tri[2]] - x[tri[0]]])
         f = ds @ np.linalg.inv(dm)
@@ -60,6 +61,19 @@ def test_linear_membrane_equals_cst_stvk_to_round_off(seed):
     scale = np.abs(ref_f).max()
     assert np.abs(r.forces - ref_f).max() <= 1e-12 * scale
     assert r.energy == pytest.approx(ref_e, rel=1e-12)
+
+
+def test_each_triangle_uses_its_own_material():
+    soft, stiff = _material(name="soft"), _material(name="stiff", stretch_warp=3000.0, shear=90.0)
+    verts, tris = rectangle_mesh(0.3, 0.2, 4, 3)
+    which = (np.arange(len(tris)) % 3 == 0).astype(np.int64)
+    model = build_cloth_model(verts, tris, [soft, stiff], tri_material=which, warp=(0.6, 0.8))
+    rng = np.random.default_rng(7)
+    x = np.column_stack([verts, np.zeros(len(verts))]) + rng.normal(scale=0.01, size=(len(verts), 3))
+    q = np.array([soft.plane_stress_matrix(), stiff.plane_stress_matrix()])[which]
+    ref, _ = _cst_stvk(model, x, q)
+    forces = MembraneForce(model).evaluate(x, 0 * x, 0.0).forces
+    assert np.abs(forces - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
 def _curve_material():
