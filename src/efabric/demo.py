@@ -2,8 +2,60 @@
 
 from __future__ import annotations
 
-from efabric.errors import EfabricError
+import json
+import time
+from pathlib import Path
+
+from efabric.patterns.mesh import mesh_quality
+from efabric.patterns.pipeline import prepare_garment
+from efabric.patterns.plot import save_pattern_png
+from efabric.patterns.seams import check_seams, range_length
+
+
+def pattern_summary(name: str, pattern, seams, meshes, min_angle: float = 28.0) -> dict:
+    """Figures of a prepared garment: per piece outline and mesh quality, per seam counts and lengths."""
+    pieces = []
+    for p in pattern.pieces:
+        q = mesh_quality(meshes[p.name], p, min_angle)
+        pieces.append(
+            {
+                "name": p.name,
+                "area_m2": p.area,
+                "outline_vertices": len(p.outline),
+                "nodes": len(meshes[p.name].vertices),
+                "triangles": len(meshes[p.name].triangles),
+                "min_angle_deg": q.min_angle_deg,
+                "sharp_corner_triangles": q.sharp_corner_triangles,
+                "below_bound_triangles": q.below_bound_triangles,
+                "boundary_preserved": q.boundary_preserved,
+                "area_relative_error": q.area_relative_error,
+                "belt_points": len(p.belt_points),
+            }
+        )
+    seam_rows = [
+        {
+            "name": s.name,
+            "vertices": len(s.a.indices(len(pattern.piece(s.a.piece).outline))),
+            "length_a_m": range_length(pattern.piece(s.a.piece), s.a),
+            "length_b_m": range_length(pattern.piece(s.b.piece), s.b),
+        }
+        for s in seams
+    ]
+    problems = [f"{p.seam}: {p.kind}: {p.message}" for p in check_seams(pattern, seams)]
+    return {"garment": name, "pieces": pieces, "seams": seam_rows, "seam_problems": problems}
 
 
 def run_demo(garment: str, out: str) -> None:
-    raise EfabricError(f"demo for {garment!r} is not built yet")
+    """Prepare the bundled `garment` (import, regularise, seams, mesh) and write out/pattern.png and
+    out/summary.json."""
+    start = time.perf_counter()
+    pattern, seams, meshes = prepare_garment(garment)
+    seconds = time.perf_counter() - start
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    summary = pattern_summary(garment, pattern, seams, meshes)
+    summary["prepare_seconds"] = seconds
+    title = f"{garment}: {sum(len(m.triangles) for m in meshes.values())} triangles, {len(seams)} seams"
+    save_pattern_png(folder / "pattern.png", pattern, meshes, seams, title=title)
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"{title}; wrote {folder / 'pattern.png'} and {folder / 'summary.json'}")

@@ -1,0 +1,80 @@
+"""Pictures of pattern pieces laid out side by side: outlines or meshes, holes, grain arrows, names,
+seams (coloured ranges with lines joining paired vertices) and belt points."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from efabric.patterns.mesh import PieceMesh
+from efabric.patterns.pieces import Pattern
+from efabric.patterns.seams import Seam, range_points
+
+
+def layout(pattern: Pattern, gap: float = 0.05) -> dict[str, np.ndarray]:
+    """Offset (m) of each piece so the pieces sit in one row, left to right, bottoms aligned."""
+    offsets, x = {}, 0.0
+    for p in pattern.pieces:
+        lo, hi = p.outline.min(axis=0), p.outline.max(axis=0)
+        offsets[p.name] = np.array([x - lo[0], -lo[1]])
+        x += hi[0] - lo[0] + gap
+    return offsets
+
+
+def plot_pattern(
+    pattern: Pattern,
+    meshes: dict[str, PieceMesh] | None = None,
+    seams: list[Seam] | None = None,
+    title: str = "",
+    pairs_every: int = 4,
+) -> Figure:
+    """A figure of the pieces (meshes where given), each seam in its own colour with every
+    `pairs_every`-th vertex pair joined by a thin line."""
+    meshes = meshes or {}
+    offsets = layout(pattern)
+    width = max(sum(np.ptp(p.outline[:, 0]) for p in pattern.pieces), 0.1)
+    height = max((np.ptp(p.outline[:, 1]) for p in pattern.pieces), default=0.1)
+    fig = Figure(figsize=(min(16.0, 3.0 + 8.0 * width / max(height, 1e-9)), 8.0), dpi=110)
+    ax = fig.add_subplot()
+    for p in pattern.pieces:
+        o = offsets[p.name]
+        if p.name in meshes:
+            m = meshes[p.name]
+            v = m.vertices + o
+            ax.triplot(v[:, 0], v[:, 1], m.triangles, color="0.65", lw=0.3)
+        for loop in (p.outline, *p.holes):
+            closed = np.vstack([loop, loop[:1]]) + o
+            ax.plot(closed[:, 0], closed[:, 1], color="k", lw=0.9)
+        c = p.outline.mean(axis=0) + o
+        arrow = 0.15 * float(np.ptp(p.outline[:, 1])) * np.asarray(p.grain)
+        ax.annotate("", xy=c + arrow, xytext=c - arrow, arrowprops={"arrowstyle": "<->", "color": "tab:blue"})
+        ax.text(c[0], c[1], f" {p.name}", fontsize=8, color="tab:blue")
+        if p.belt_points:
+            b = p.outline[list(p.belt_points)] + o
+            ax.plot(b[:, 0], b[:, 1], "o", ms=2.5, color="tab:red", label=None)
+    colours = [f"C{k % 10}" for k in range(len(seams or []))]
+    for seam, colour in zip(seams or [], colours, strict=True):
+        pa, pb = pattern.piece(seam.a.piece), pattern.piece(seam.b.piece)
+        a = range_points(pa, seam.a) + offsets[pa.name]
+        b = range_points(pb, seam.b) + offsets[pb.name]
+        ax.plot(a[:, 0], a[:, 1], color=colour, lw=2.5, label=seam.name or None)
+        ax.plot(b[:, 0], b[:, 1], color=colour, lw=2.5)
+        k = np.unique(np.r_[np.arange(0, min(len(a), len(b)), pairs_every), min(len(a), len(b)) - 1])
+        for i in k:
+            ax.plot([a[i, 0], b[i, 0]], [a[i, 1], b[i, 1]], color=colour, lw=0.4, alpha=0.6)
+    ax.set_aspect("equal")
+    ax.set_xlabel("m")
+    ax.set_ylabel("m")
+    if seams:
+        ax.legend(fontsize=7, loc="upper right")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def save_pattern_png(path: str | Path, *args, **kwargs) -> None:
+    """`plot_pattern(*args, **kwargs)` written as a PNG."""
+    plot_pattern(*args, **kwargs).savefig(path, bbox_inches="tight")
