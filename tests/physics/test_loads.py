@@ -79,3 +79,18 @@ def test_point_loads_add_up_and_scale():
     half = ScaledForce(MassDamping(model, rate=1.0), 0.5).evaluate(x, np.ones_like(x), 0.0, jacobian=True)
     assert np.allclose(half.forces, -0.5 * model.mass[:, None])
     assert np.allclose(half.dfdv.diagonal(), -0.5 * np.repeat(model.mass, 3))
+
+
+def test_wind_position_jacobian_matches_central_differences():
+    model, x = _model()
+    rng = np.random.default_rng(2)
+    x = x + rng.normal(scale=0.02, size=x.shape)
+    v = rng.normal(scale=0.5, size=x.shape)
+    term = Wind(model, [1.0, -0.5, 4.0], drag_coefficient=1.1)
+    jac = term.evaluate(x, v, 0.0, jacobian=True).dfdx.toarray()
+    h = 1e-7
+    fd = np.column_stack([
+        (term.evaluate(x + h * d.reshape(x.shape), v, 0.0).forces
+         - term.evaluate(x - h * d.reshape(x.shape), v, 0.0).forces).ravel() / (2 * h)
+        for d in np.eye(x.size)])
+    assert np.abs(jac - fd).max() <= 1e-6 * np.abs(jac).max()

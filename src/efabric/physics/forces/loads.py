@@ -45,11 +45,18 @@ class MassDamping:
         return ForceResult(-self.coefficient[:, None] * v, dfdv=self.dfdv if jacobian else None)
 
 
-class Wind:
-    """Normal drag on each triangle, f = 1/2 rho_air C_d A |u_n| u_n n, one third to each vertex.
+def _skew(a: np.ndarray) -> np.ndarray:
+    """[a]_x (m, 3, 3) with [a]_x b = a x b, for rows a (m, 3)."""
+    z = np.zeros(len(a))
+    return np.stack([np.stack([z, -a[:, 2], a[:, 1]], -1), np.stack([a[:, 2], z, -a[:, 0]], -1),
+                     np.stack([-a[:, 1], a[:, 0], z], -1)], axis=1)
 
-    u_n = n . (w - mean vertex velocity); `velocity` is a 3-vector (m/s) or a function of time.
-    Only dfdv is returned (the dependence on the triangle's orientation is left out).
+
+class Wind:
+    """Normal drag on each triangle, F = 1/2 rho_air C_d |s| s N / |N|^2, one third to each vertex.
+
+    N = 1/2 (x1 - x0) x (x2 - x0) is the area vector and s = N . (w - mean vertex velocity), so
+    |F| = 1/2 rho C_d A u_n^2 along the normal; `velocity` is a 3-vector (m/s) or a function of time.
     """
 
     def __init__(self, model: ClothModel, velocity: Sequence[float] | Callable[[float], np.ndarray],
@@ -63,20 +70,30 @@ class Wind:
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
         w = np.asarray(self.velocity(t) if callable(self.velocity) else self.velocity, dtype=float)
         p = x[self.triangles]
-        area_normal = 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-        area = np.linalg.norm(area_normal, axis=1)
-        normal = area_normal / np.maximum(area, 1e-300)[:, None]
-        un = np.einsum("mi,mi->m", normal, w - v[self.triangles].mean(axis=1))
-        per_vertex = (self.factor * area * np.abs(un) * un / 3.0)[:, None] * normal
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        big_n = 0.5 * np.cross(e1, e2)
+        q = np.maximum(np.einsum("mi,mi->m", big_n, big_n), 1e-300)
+        u = w - v[self.triangles].mean(axis=1)
+        s = np.einsum("mi,mi->m", big_n, u)
+        c = self.factor / 3.0  # per vertex
+        per_vertex = (c * np.abs(s) * s / q)[:, None] * big_n
         forces = np.zeros((self.n, 3))
-        for c in range(3):
-            forces[:, c] = np.bincount(self.triangles.ravel(), np.repeat(per_vertex[:, c], 3), self.n)
+        for k in range(3):
+            forces[:, k] = np.bincount(self.triangles.ravel(), np.repeat(per_vertex[:, k], 3), self.n)
         result = ForceResult(forces)
         if jacobian:
-            # d f_i / d v_j = -(rho C_d A |u_n| / 9) n n^T for every vertex pair of a triangle.
-            nn = np.einsum("mi,mj->mij", normal, normal) * (-2.0 * self.factor * area * np.abs(un)
-                                                              / 9.0)[:, None, None]
-            result.dfdv = self.pattern.assemble(np.tile(nn, (1, 3, 3)))
+            # dF/du = 2 c |s| N N^T / q; u depends on each vertex velocity with weight -1/3.
+            nn = np.einsum("mi,mj->mij", big_n, big_n)
+            dfdu = (2.0 * c * np.abs(s) / q)[:, None, None] * nn
+            result.dfdv = self.pattern.assemble(np.tile(-dfdu / 3.0, (1, 3, 3)))
+            # dF/dN = c |s| (2 N u^T + s I - 2 s N N^T / q) / q, and dN/dx_j = 1/2 [a_j]_x.
+            eye = np.eye(3)[None]
+            dfdn = (c * np.abs(s) / q)[:, None, None] * (
+                2.0 * np.einsum("mi,mj->mij", big_n, u) + s[:, None, None] * eye
+                - (2.0 * s / q)[:, None, None] * nn)
+            arms = [0.5 * (e2 - e1), -0.5 * e2, 0.5 * e1]  # dN/dx_j = [arm_j]_x
+            cols = [dfdn @ _skew(a) for a in arms]
+            result.dfdx = self.pattern.assemble(np.tile(np.concatenate(cols, axis=2), (1, 3, 1)))
         return result
 
 
