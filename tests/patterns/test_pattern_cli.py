@@ -71,6 +71,8 @@ def test_points_per_side_gives_that_many_points_on_each_side(tmp_path, capsys):
 
 
 def test_piece_operations(skirt, capsys):
+    text = (skirt / "garment.toml").read_text()
+    (skirt / "garment.toml").write_text(text.replace('material = ""', 'material = "denim"', 1))
     code, out, _ = run(capsys, "pattern", "copy", skirt, "skirt_front", "pocket", "--json")
     assert code == 0 and [p["name"] for p in json.loads(out)["pieces"]][-1] == "pocket"
     assert run(capsys, "pattern", "mirror", skirt, "pocket", "--as", "pocket_left")[0] == 0
@@ -84,6 +86,7 @@ def test_piece_operations(skirt, capsys):
     assert left.area == pytest.approx(front.area, rel=1e-12)
     np.testing.assert_allclose(np.sort(left.outline[:, 1]), np.sort(front.outline[:, 1]), atol=1e-12)
     assert [o.op for o in project.config.operations] == ["copy", "mirror", "rename", "delete"]
+    assert [e.material for e in project.config.pieces] == ["denim", "", "", "denim"]
     assert not (skirt / "pocket.poly").exists()
 
 

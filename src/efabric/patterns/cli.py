@@ -140,6 +140,14 @@ def _edit_pieces(directory: Path, change: Callable[[GarmentProject], None], as_j
     _emit(as_json, {"pieces": pieces_summary(project.pattern)}, _piece_lines(project.pattern))
 
 
+def _inherit_material(project: GarmentProject, piece: str, new: str) -> None:
+    """Give piece `new` (a copy or mirror image of `piece`) the same material name."""
+    source = next((e for e in project.config.pieces if e.name == piece), None)
+    if source is not None:
+        entry = source.model_copy(update={"name": new})
+        project.config = project.config.model_copy(update={"pieces": [*project.config.pieces, entry]})
+
+
 def _record(project: GarmentProject, **op: str) -> None:
     project.config = project.config.model_copy(
         update={"operations": [*project.config.operations, Operation(**op)]}
@@ -153,10 +161,11 @@ def copy_command(
     new: str = typer.Argument(..., help="Name of the copy."),
     as_json: bool = JSON_OPT,
 ) -> None:
-    """Add a copy of a piece (its seams are not copied)."""
+    """Add a copy of a piece with its material (its seams are not copied)."""
 
     def change(project: GarmentProject) -> None:
         project.pattern = copy_piece(project.pattern, piece, new)
+        _inherit_material(project, piece, new)
         _record(project, op="copy", piece=piece, new=new)
 
     _edit_pieces(directory, change, as_json)
@@ -178,6 +187,8 @@ def mirror_command(
         project.pattern, project.seams = mirror_piece(project.pattern, project.seams, piece, about, new)
         if new is None:
             project.meshes.pop(piece, None)
+        else:
+            _inherit_material(project, piece, new)
         _record(project, op="mirror", piece=piece, new=new or "", about=about)
 
     _edit_pieces(directory, change, as_json)
