@@ -97,9 +97,22 @@ def test_cli_json_and_plot(monkeypatch, capsys, tmp_path):
     assert kes["stress_N_per_m"][-1] == pytest.approx(490.3325, rel=1e-6)
 
 
+def test_cli_takes_fabric_library_names(monkeypatch, capsys):
+    from efabric.lab.library import get_fabric
+
+    code, out, _ = _run_cli(monkeypatch, capsys, "--material", "shirting-cotton-poplin", "--angle", "45",
+                            "--narrow", "--max-strain", "0.001", "--steps", "1", "--json")
+    assert code == 0
+    expected = _rotated_modulus(get_fabric("shirting-cotton-poplin").material(), 45.0)
+    assert json.loads(out)["modulus_N_per_m"] == pytest.approx(expected, rel=1e-3)
+
+
 def test_cli_bad_material_and_strain_exit_2(monkeypatch, capsys, tmp_path):
     code, _, err = _run_cli(monkeypatch, capsys, "--material", "no-such-cloth", "--json")
     assert code == 2 and err.startswith("efabric: no-such-cloth: unknown material")
     code, _, err = _run_cli(monkeypatch, capsys, "--material", "denim", "--max-strain", "-1")
     assert code == 2 and "--max-strain" in err
+    missing = str(tmp_path / "no" / "a.png")
+    code, _, err = _run_cli(monkeypatch, capsys, "--material", "denim", "--plot", missing)
+    assert code == 2 and "--plot" in err
     assert list(tmp_path.iterdir()) == []

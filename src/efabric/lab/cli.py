@@ -101,6 +101,8 @@ def tensile_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
 ) -> None:
     """Tensile test of a strip cut at an angle to the warp: stress-strain curve and initial modulus."""
+    import os
+
     from efabric.errors import ConfigError
     from efabric.lab.tensile import off_axis_modulus, tensile_test
 
@@ -108,6 +110,8 @@ def tensile_cmd(
         raise ConfigError(f"must lie in (0, 10), got {max_strain}", item="--max-strain")
     if steps < 1:
         raise ConfigError(f"must be at least 1, got {steps}", item="--steps")
+    if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
+        raise ConfigError("the folder for the plot does not exist", path=plot, item="--plot")
     mat = _resolve_material(material)
     result = tensile_test(mat, angle, max_strain=max_strain, narrow=narrow, steps=steps)
     if plot:
