@@ -116,3 +116,11 @@ def test_cli_bad_material_and_strain_exit_2(monkeypatch, capsys, tmp_path):
     code, _, err = _run_cli(monkeypatch, capsys, "--material", "denim", "--plot", missing)
     assert code == 2 and "--plot" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fast_bias_extension_gives_the_shear_rigidity():
+    """FAST-3: a 45 deg strip at 5 gf/cm; G = 123 / EB5 within 5 % of G12 h when E1, E2 >> G12."""
+    m = _material(stretch_warp=2000.0, stretch_weft=1800.0, shear=40.0, poisson_warp_weft=0.2)
+    result = tensile_test(m, 45.0, narrow=True, max_force=4.903325, steps=4)
+    eb5 = result.kes()["EMT_percent"]
+    assert 123.0 / eb5 == pytest.approx(m.shear, rel=5e-2)
