@@ -69,6 +69,18 @@ def test_bulge_polyline_half_disk(tmp_path):
     assert piece.outline[:, 1].max() == pytest.approx(0.3, abs=TOL)
 
 
+def test_clockwise_bulge_cuts_a_half_disk(tmp_path):
+    # the same square with bulge -1 on the top edge: the semicircle bites into the piece
+    doc = _doc()
+    doc.modelspace().add_lwpolyline(
+        [(0, 0, 0), (200, 0, 0), (200, 200, -1.0), (0, 200, 0)], format="xyb", close=True
+    )
+    piece = read_dxf(_save(doc, tmp_path)).pieces[0]
+    exact = 0.2 * 0.2 - 0.5 * math.pi * 0.1**2
+    assert exact <= piece.area <= exact + math.pi * 0.1 * TOL
+    assert piece.outline[:, 1].min() == 0.0 and piece.outline[:, 1].max() == pytest.approx(0.2)
+
+
 def test_line_arc_chain_in_any_order_and_direction(tmp_path):
     # stadium: two 300 mm lines and two 50 mm radius half circles, drawn shuffled, one line reversed
     doc = _doc()
@@ -273,3 +285,13 @@ def test_jblockcreator_blocks(real_data, name):
     assert polygon_area(piece.outline) > 0 and not segment_crossings(piece.outline)
     assert 0.1 < piece.area < 0.4  # a skirt, trouser or bodice block, m^2
     assert piece.grain == (0.0, 1.0)
+
+
+def test_block_references_are_expanded(tmp_path):
+    doc = _doc()
+    block = doc.blocks.new("PANEL")
+    block.add_lwpolyline([(0, 0), (100, 0), (100, 50), (0, 50)], close=True)
+    doc.modelspace().add_blockref("PANEL", (1000, 0), dxfattribs={"xscale": 2, "yscale": 2, "rotation": 90})
+    piece = read_dxf(_save(doc, tmp_path)).pieces[0]
+    assert piece.area == pytest.approx(0.2 * 0.1, rel=1e-12)
+    assert piece.outline[:, 0].min() == pytest.approx(0.9) and piece.outline[:, 1].max() == pytest.approx(0.2)

@@ -180,6 +180,9 @@ def test_placement(tmp_path):
         ("{not json", "not JSON"),
         ('{"pattern": 3}', "no `pattern` object"),
         ('{"pattern": {"panels": {}}}', "missing or empty"),
+        ('{"pattern": {"panels": {"p": {}}}, "properties": [100]}', "`properties` must be an object"),
+        ('{"pattern": {"panels": {"p": {}}}, "properties": {"units_in_meter": -1}}', "positive number"),
+        ('{"pattern": {"panels": {"p": {"vertices": [[0, NaN], [1, 0], [1, 1]], "edges": []}}}}', "finite"),
         ('{"pattern": {"panels": {"p": {"vertices": [[0, 0]], "edges": [{"endpoints": [0, 5]}]}}}}', "p"),
     ],
 )

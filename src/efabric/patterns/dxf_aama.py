@@ -16,6 +16,7 @@ import numpy as np
 
 from efabric.errors import PatternError
 from efabric.patterns.dxf_common import (
+    CURVE_TYPES,
     UNIT_SCALE,
     Curve,
     chain_junctions,
@@ -127,15 +128,7 @@ def _points(block, layers: set[str], scale: float) -> np.ndarray:
 def _curves(block, layer: str, scale: float, tol: float, path, item: str) -> list[Curve]:
     out = []
     for e in block:
-        if e.dxf.layer == layer and e.dxftype() in {
-            "LINE",
-            "ARC",
-            "CIRCLE",
-            "ELLIPSE",
-            "SPLINE",
-            "LWPOLYLINE",
-            "POLYLINE",
-        }:
+        if e.dxf.layer == layer and e.dxftype() in CURVE_TYPES:
             try:
                 out.append(flatten(e, scale, tol))
             except PatternError as exc:
@@ -170,7 +163,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     cut_outs = _curves(pb.block, "11", scale, tol, path, label)
     holes = holes + (chain_loops(cut_outs, tol, path, item=label) if cut_outs else [])
     outline, slits = clean_loop(outline, tol / 2)
-    outline = counter_clockwise(outline)[0]
+    outline = counter_clockwise(outline)
     check_outline(pb.name, outline, path)
     for h in holes:
         check_outline(f"{pb.name} cut-out", h, path)
@@ -178,7 +171,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     corners |= set(chain_junctions(boundary, outline, tol / 2))
     grain_line = _line(_curves(pb.block, "7", scale, tol, path, label))
     if grain_line is None or np.allclose(grain_line[0], grain_line[1]):
-        warnings.warn(f"{path}: {label}: no grain line on layer 7; grain set to +y", stacklevel=3)
+        warnings.warn(f"{path}: {label}: no grain line on layer 7; grain set to +y", stacklevel=4)
         grain, grain_line = (0.0, 1.0), None
     else:
         grain = tuple(grain_line[1] - grain_line[0])
@@ -186,7 +179,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     return Piece(
         name=pb.name,
         outline=outline,
-        holes=tuple(counter_clockwise(h)[0] for h in holes),
+        holes=tuple(counter_clockwise(h) for h in holes),
         grain=grain,
         notches=_with_points(_points(pb.block, NOTCH_LAYERS, scale), slits),
         drill_holes=_points(pb.block, {"13"}, scale),

@@ -68,11 +68,15 @@ def entity_points(entity, tol: float) -> list:
     if kind in ("ELLIPSE", "SPLINE"):
         return list(entity.flattening(distance=tol))
     if kind in ("LWPOLYLINE", "POLYLINE"):
-        pts: list = []
+        first = entity.vertices_in_wcs() if kind == "LWPOLYLINE" else entity.points_in_wcs()
+        pts: list = [next(iter(first), None)]
         for part in entity.virtual_entities():
             seg = entity_points(part, tol)
-            pts.extend(seg[1:] if pts else seg)
-        return pts
+            # ezdxf explodes a clockwise bulge into a counter-clockwise ARC: walk it backwards
+            if seg[-1].distance(pts[-1]) < seg[0].distance(pts[-1]):
+                seg = seg[::-1]
+            pts.extend(seg[1:])
+        return pts if len(pts) > 1 else []
     raise PatternError(f"{kind} is not a curve", item=entity_label(entity))
 
 
@@ -122,9 +126,8 @@ def chain_loops(
         chain, last_label = [first.points], first.label
         while True:
             head, tail = chain[0][0], chain[-1][-1]
-            if len(chain) > 1 or len(chain[0]) > 2:
-                if _same(head, tail, tol) and sum(len(c) for c in chain) - len(chain) + 1 > 3:
-                    break
+            if _same(head, tail, tol) and sum(len(c) for c in chain) - len(chain) + 1 > 3:
+                break  # closed, with at least three distinct points
             k, flip, gap = _nearest_end(loose, tail)
             if gap > tol:
                 close_gap = float(np.hypot(*(head - tail)))
@@ -205,12 +208,9 @@ def _remove_spikes(points: list, tol: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array(pts, dtype=float), np.array(bases, dtype=float).reshape(-1, 2)
 
 
-def counter_clockwise(loop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The loop made counter-clockwise and the map old index -> new index."""
-    n = len(loop)
-    if polygon_area(loop) >= 0:
-        return loop, np.arange(n)
-    return loop[::-1].copy(), (n - 1) - np.arange(n)
+def counter_clockwise(loop: np.ndarray) -> np.ndarray:
+    """The loop, reversed if it runs clockwise."""
+    return loop if polygon_area(loop) >= 0 else loop[::-1].copy()
 
 
 def point_in_polygon(point: np.ndarray, poly: np.ndarray) -> bool:

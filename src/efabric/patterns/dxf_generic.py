@@ -37,22 +37,11 @@ def file_units(doc, path: str | Path, units: str | None) -> str:
     )
 
 
-def curve_entities(layout):
-    """Curve entities of a layout, with block references expanded into their placed content."""
-    for e in layout:
-        kind = e.dxftype()
-        if kind == "INSERT":
-            yield from _expanded(e)
-        elif kind in CURVE_TYPES:
-            yield e
-
-
-def _expanded(insert, depth: int = 0):
-    if depth > 16:
-        return
-    for e in insert.virtual_entities():
-        if e.dxftype() == "INSERT":
-            yield from _expanded(e, depth + 1)
+def curve_entities(entities, depth: int = 0):
+    """The curve entities among `entities`, block references expanded into their placed content."""
+    for e in entities:
+        if e.dxftype() == "INSERT" and depth < 16:
+            yield from curve_entities(e.virtual_entities(), depth + 1)
         elif e.dxftype() in CURVE_TYPES:
             yield e
 
@@ -77,11 +66,13 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
     unit = file_units(doc, path, units)
     scale = unit_scale(unit, path)
     curves: list[Curve] = []
-    for e in curve_entities(doc.modelspace()):
-        try:
+    try:
+        for e in curve_entities(doc.modelspace()):
             curves.append(flatten(e, scale, chord_tolerance))
-        except PatternError as exc:
-            raise PatternError(exc.problem, path=path, item=exc.item) from None
+    except PatternError as exc:
+        raise PatternError(exc.problem, path=path, item=exc.item) from None
+    except Exception as exc:  # ezdxf failing to expand a damaged block reference
+        raise PatternError(f"cannot expand a block reference ({exc})", path=path) from None
     if not curves:
         raise PatternError(
             "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
@@ -92,9 +83,9 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
     pattern = Pattern(source=str(path), units=unit)
     for k, (outline, holes) in enumerate(groups):
         name = stem if len(groups) == 1 else f"{stem}_{k + 1}"
-        outline = counter_clockwise(clean_loop(outline, chord_tolerance / 2)[0])[0]
+        outline = counter_clockwise(clean_loop(outline, chord_tolerance / 2)[0])
         check_outline(name, outline, path)
         for h in holes:
             check_outline(f"{name} hole", h, path)
-        pattern.add(Piece(name=name, outline=outline, holes=tuple(counter_clockwise(h)[0] for h in holes)))
+        pattern.add(Piece(name=name, outline=outline, holes=tuple(counter_clockwise(h) for h in holes)))
     return pattern

@@ -194,8 +194,8 @@ def _panel_edges(name: str, panel: dict, absolute: bool, scale: float, path) -> 
         raise PatternError(
             f"malformed panel ({exc.__class__.__name__}: {exc})", path=path, item=name
         ) from None
-    if verts.ndim != 2 or verts.shape[1] != 2 or len(ends) < 2:
-        raise PatternError("a panel needs 2D vertices and at least two edges", path=path, item=name)
+    if verts.ndim != 2 or verts.shape[1] != 2 or len(ends) < 2 or not np.all(np.isfinite(verts)):
+        raise PatternError("a panel needs finite 2D vertices and at least two edges", path=path, item=name)
     for k, (a, b) in enumerate(ends):
         if not (0 <= a < len(verts) and 0 <= b < len(verts)):
             raise PatternError(f"edge {k} names a missing vertex", path=path, item=name)
@@ -217,11 +217,16 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
     """
     path = Path(path)
     spec = _load(path)
-    props = spec.get("properties", {}) or {}
+    props = spec.get("properties") or {}
+    if not isinstance(props, dict):
+        raise PatternError("`properties` must be an object", path=path)
     try:
-        scale = 1.0 / float(props.get("units_in_meter", 100))
-    except (TypeError, ValueError, ZeroDivisionError):
-        raise PatternError("`properties.units_in_meter` must be a positive number", path=path) from None
+        per_m = float(props.get("units_in_meter", 100))
+    except (TypeError, ValueError):
+        per_m = math.nan
+    if not (math.isfinite(per_m) and per_m > 0):
+        raise PatternError("`properties.units_in_meter` must be a positive number", path=path)
+    scale = 1.0 / per_m
     absolute = props.get("curvature_coords", "relative") == "absolute"
     panels: dict = spec["pattern"]["panels"]
     stitches = spec["pattern"].get("stitches", []) or []
@@ -231,7 +236,6 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
     for (pa, ea), (pb, eb) in pairs:
         counts[pa][ea] = counts[pb][eb] = max(counts[pa][ea], counts[pb][eb])
 
-    per_m = float(props.get("units_in_meter", 100))
     pattern = Pattern(source=str(path), units="cm" if per_m == 100 else f"1/{per_m:g} m")
     edges: dict[str, list[BoundaryRange]] = {}
     placements: dict[str, Placement] = {}
