@@ -104,3 +104,34 @@ def test_property_area_kept_for_polygons_with_straight_sides(n: int, scale: floa
     new, _ = regularise(piece, points_per_side=n)
     assert new.area == pytest.approx(piece.area, rel=1e-9)
     assert len(new.outline) == 4 * (n + 1)
+
+
+def test_grading_next_to_a_short_side_lets_the_mesh_meet_the_angle_bound():
+    from efabric.patterns.mesh import mesh_piece, mesh_quality
+
+    # a 2 mm side between two right-angle corners, then 10 mm spacing elsewhere
+    outline = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.2], [0.002, 0.2], [0.0, 0.2], [0.0, 0.1]])
+    piece = Piece("notch", outline, corners=(3,))
+    flat, _ = regularise(piece, spacing=0.01, grading=None)
+    graded, mapping = regularise(piece, spacing=0.01, grading=1.5)
+    seg = np.linalg.norm(np.diff(np.vstack([graded.outline, graded.outline[:1]]), axis=0), axis=1)
+    i = mapping[3]
+    # growth away from the 2 mm side is gradual on both neighbours
+    assert seg[i] == pytest.approx(0.002)
+    assert seg[i - 1] < 0.004 and seg[i + 1] < 0.004
+    assert np.all(seg[i - 4 : i] / seg[i - 3 : i + 1] < 1.8)
+    assert graded.area == pytest.approx(piece.area, rel=1e-12)
+    q_flat = mesh_quality(mesh_piece(flat, 28, edge_length=0.01), flat, 28)
+    q_graded = mesh_quality(mesh_piece(graded, 28, edge_length=0.01), graded, 28)
+    assert q_flat.below_bound_triangles > 0
+    assert q_graded.below_bound_triangles == 0 and q_graded.min_angle_deg >= 28
+
+
+def test_grading_leaves_even_sides_and_points_per_side_alone():
+    piece = Piece("r", rectangle())
+    a, _ = regularise(piece, spacing=0.05, grading=1.5)
+    b, _ = regularise(piece, spacing=0.05, grading=None)
+    np.testing.assert_array_equal(a.outline, b.outline)
+    tiny = Piece("t", np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.001], [0.0, 0.001]]))
+    c, _ = regularise(tiny, points_per_side=2, grading=1.5)
+    assert len(c.outline) == 12

@@ -23,6 +23,7 @@ from efabric.patterns.project import (
     RegulariseSettings,
     load_project,
     save_project,
+    validated,
 )
 from efabric.patterns.regularise import regularise_pattern
 from efabric.patterns.seam_file import read_seam_file
@@ -106,6 +107,9 @@ def import_command(
     spacing: float | None = typer.Option(
         None, help=f"Target point spacing along sides, m (default {DEFAULT_SPACING})."
     ),
+    grading: float = typer.Option(
+        1.5, help="With --spacing: largest spacing growth per segment next to a shorter side (<= 1: even)."
+    ),
     as_json: bool = JSON_OPT,
 ) -> None:
     """Import a pattern, regularise its outlines and write a project folder (all files or none)."""
@@ -119,8 +123,16 @@ def import_command(
         found = found + seam_data.seams
         for piece, points in seam_data.belt.items():
             pattern = set_belt_points(pattern, piece, points)
-    pattern, found = regularise_pattern(pattern, found, corner_angle, points_per_side, spacing)
-    settings = RegulariseSettings(corner_angle=corner_angle, points_per_side=points_per_side, spacing=spacing)
+    pattern, found = regularise_pattern(
+        pattern, found, corner_angle, points_per_side, spacing, grading or None
+    )
+    settings = validated(
+        RegulariseSettings,
+        corner_angle=corner_angle,
+        points_per_side=points_per_side,
+        spacing=spacing,
+        grading=grading,
+    )
     config = ProjectFile(source=str(file), units=units or "", size=size or "", regularise=settings)
     save_project(out, GarmentProject(config, pattern, found))
     _emit(as_json, {"pieces": pieces_summary(pattern), "seams": len(found)}, _piece_lines(pattern))
@@ -374,7 +386,7 @@ def mesh_command(
                     "area_relative_error": q.area_relative_error,
                 }
             )
-        settings = MeshSettings(min_angle=min_angle, max_area=max_area, edge_length=length)
+        settings = validated(MeshSettings, min_angle=min_angle, max_area=max_area, edge_length=length)
         project.config = project.config.model_copy(update={"mesh": settings})
 
     _edit(directory, change)

@@ -45,11 +45,13 @@ class _Model(BaseModel):
 
 
 class RegulariseSettings(_Model):
-    """Side split angle (deg) and either points per side or a spacing (m)."""
+    """Side split angle (deg), either points per side or a spacing (m), and the spacing growth
+    next to short sides (0: none)."""
 
     corner_angle: float = 30.0
     points_per_side: int | None = Field(default=None, ge=0)
     spacing: float | None = Field(default=None, gt=0)
+    grading: float = Field(default=1.5, ge=0)
 
 
 class MeshSettings(_Model):
@@ -115,6 +117,20 @@ def format_project(config: ProjectFile) -> str:
     return tomli_w.dumps(_clean(config.model_dump()))
 
 
+def validated(model: type[BaseModel], **values) -> BaseModel:
+    """`model(**values)`, a validation failure raised as ConfigError naming the field."""
+    try:
+        return model(**values)
+    except ValidationError as ex:
+        raise _config_error(ex) from None
+
+
+def _config_error(ex: ValidationError, path: str | Path | None = None) -> ConfigError:
+    """The first pydantic error as a ConfigError naming the dotted key."""
+    first = ex.errors()[0]
+    return ConfigError(first["msg"], path=path, item=".".join(str(p) for p in first["loc"]) or "(top level)")
+
+
 def parse_project(text: str, path: str | Path = PROJECT_FILE) -> ProjectFile:
     """Parse and validate `garment.toml` text; errors name the file and the offending key."""
     try:
@@ -124,9 +140,7 @@ def parse_project(text: str, path: str | Path = PROJECT_FILE) -> ProjectFile:
     try:
         return ProjectFile.model_validate(raw)
     except ValidationError as ex:
-        first = ex.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "(top level)"
-        raise ConfigError(first["msg"], path=path, item=where) from None
+        raise _config_error(ex, path) from None
 
 
 def read_project(path: str | Path) -> ProjectFile:

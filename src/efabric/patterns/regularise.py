@@ -41,12 +41,36 @@ def _segment_counts(lengths: np.ndarray, points_per_side: int | None, spacing: f
     return counts
 
 
+def graded_positions(length: float, size: float, start: float, end: float, growth: float) -> np.ndarray:
+    """Arc positions (from 0, the far end excluded) of points along a side of `length` m whose spacing
+    grows from `start` and `end` at the two ends, by about `growth` per segment, up to `size`.
+
+    The size field g(t) = min(size, start + (growth-1) t, end + (growth-1) (length-t)) is integrated
+    as u(t) = int dt/g; points sit at equal steps of u.
+    """
+    t = np.linspace(0.0, length, 1025)
+    g = np.minimum.reduce(
+        [np.full_like(t, size), start + (growth - 1.0) * t, end + (growth - 1.0) * (length - t)]
+    )
+    inv = 1.0 / g
+    u = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
+    count = max(1, int(np.rint(u[-1])))
+    return np.interp(u[-1] * np.arange(count) / count, u, t)
+
+
 def resample_loop(
-    loop: np.ndarray, breaks: np.ndarray, points_per_side: int | None, spacing: float | None
+    loop: np.ndarray,
+    breaks: np.ndarray,
+    points_per_side: int | None,
+    spacing: float | None,
+    grading: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Points spaced evenly by arc length along each side between consecutive `breaks`.
 
-    Returns the new loop and the new index of each break (break vertices are copied exactly).
+    With a spacing and `grading` r > 1, a side next to a side with much shorter segments (by more
+    than r) grades its spacing from that length up, about r per segment, so that no triangle at
+    the side end is forced to be thin. Returns the new loop and the new index of each break (break
+    vertices are copied exactly).
     """
     p = np.asarray(loop, dtype=float)
     n = len(p)
@@ -56,6 +80,8 @@ def resample_loop(
     sides = [np.arange(b, e + 1) % n for b, e in zip(breaks, ends, strict=True)]
     lengths = np.array([np.linalg.norm(np.diff(p[s], axis=0), axis=1).sum() for s in sides])
     counts = _segment_counts(lengths, points_per_side, spacing)
+    seg = lengths / counts
+    m = len(sides)
     for k, (side, count) in enumerate(zip(sides, counts, strict=True)):
         pts = p[side]
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
@@ -64,6 +90,10 @@ def resample_loop(
             new_points.append(pts[:1])
             continue
         target = s[-1] * np.arange(count) / count
+        if spacing is not None and grading is not None and grading > 1.0:
+            before, after = (seg[j] if seg[j] > 0 else seg[k] for j in ((k - 1) % m, (k + 1) % m))
+            if min(before, after) * grading < seg[k]:
+                target = graded_positions(s[-1], seg[k], min(before, seg[k]), min(after, seg[k]), grading)
         x = np.interp(target, s, pts[:, 0])
         y = np.interp(target, s, pts[:, 1])
         side_pts = np.column_stack([x, y])
@@ -77,11 +107,13 @@ def regularise(
     corner_angle: float = 30.0,
     points_per_side: int | None = None,
     spacing: float | None = None,
+    grading: float | None = 1.5,
 ) -> tuple[Piece, dict[int, int]]:
     """Regularised copy of `piece` and the map old outline index -> new index of every side end.
 
     Sides end at turns >= `corner_angle` degrees and at `piece.corners` and `piece.belt_points`.
-    Each side gets `points_per_side` new points between its ends, or segments close to `spacing` m.
+    Each side gets `points_per_side` new points between its ends, or segments close to `spacing` m
+    (graded by `grading` next to much shorter sides, see `resample_loop`; None: never graded).
     Holes are regularised the same way. The new piece's corners are all side ends.
     """
     if (points_per_side is None) == (spacing is None):
@@ -90,15 +122,18 @@ def regularise(
         raise PatternError("points per side must be >= 0", item=piece.name)
     if spacing is not None and not spacing > 0:
         raise PatternError("spacing must be > 0", item=piece.name)
+    if grading is not None and not grading >= 0:
+        raise PatternError("grading must be >= 0", item=piece.name)
     n = len(piece.outline)
     for i in (*piece.corners, *piece.belt_points):
         if not 0 <= i < n:
             raise PatternError(f"corner or belt point {i} is outside 0..{n - 1}", item=piece.name)
     breaks = side_breaks(piece.outline, corner_angle, (*piece.corners, *piece.belt_points))
-    outline, new_index = resample_loop(piece.outline, breaks, points_per_side, spacing)
+    outline, new_index = resample_loop(piece.outline, breaks, points_per_side, spacing, grading)
     mapping = {int(b): int(j) for b, j in zip(breaks, new_index, strict=True)}
     holes = tuple(
-        resample_loop(h, side_breaks(h, corner_angle), points_per_side, spacing)[0] for h in piece.holes
+        resample_loop(h, side_breaks(h, corner_angle), points_per_side, spacing, grading)[0]
+        for h in piece.holes
     )
     new = piece.with_(
         outline=outline,
@@ -115,6 +150,7 @@ def regularise_pattern(
     corner_angle: float = 30.0,
     points_per_side: int | None = None,
     spacing: float | None = None,
+    grading: float | None = 1.5,
 ) -> tuple[Pattern, list[Seam]]:
     """Regularise every piece with seam ends kept as side ends, renumber the seams, then resample
     any seam whose two ranges still differ in vertex count."""
@@ -128,7 +164,7 @@ def regularise_pattern(
     pieces = []
     for piece in pattern.pieces:
         keep = tuple(sorted(set(piece.corners) | ends.get(piece.name, set())))
-        new, mapping = regularise(piece.with_(corners=keep), corner_angle, points_per_side, spacing)
+        new, mapping = regularise(piece.with_(corners=keep), corner_angle, points_per_side, spacing, grading)
         seams = remap_seams(seams, piece.name, mapping)
         pieces.append(new)
     result = Pattern(pieces, pattern.source, pattern.units)
