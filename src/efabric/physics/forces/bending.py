@@ -105,20 +105,56 @@ def _dihedral(x0, x1, x2, x3, want_hess):
 
 
 @njit(cache=True)
+def _gradient_into(x, idx, g):
+    """theta and d theta/dx into g (4, 3) without temporaries (the force and PSD path)."""
+    p0, p1, p2, p3 = x[idx[0]], x[idx[1]], x[idx[2]], x[idx[3]]
+    e0, e1, e2 = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    a0, a1, a2 = p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]
+    b0, b1, b2 = p3[0] - p0[0], p3[1] - p0[1], p3[2] - p0[2]
+    na0, na1, na2 = e1 * a2 - e2 * a1, e2 * a0 - e0 * a2, e0 * a1 - e1 * a0
+    nb0, nb1, nb2 = b1 * e2 - b2 * e1, b2 * e0 - b0 * e2, b0 * e1 - b1 * e0
+    ll = e0 * e0 + e1 * e1 + e2 * e2
+    length = np.sqrt(ll)
+    qa = na0 * na0 + na1 * na1 + na2 * na2
+    qb = nb0 * nb0 + nb1 * nb1 + nb2 * nb2
+    c0, c1, c2 = na1 * nb2 - na2 * nb1, na2 * nb0 - na0 * nb2, na0 * nb1 - na1 * nb0
+    theta = np.arctan2((c0 * e0 + c1 * e1 + c2 * e2) / length, na0 * nb0 + na1 * nb1 + na2 * nb2)
+    ae = a0 * e0 + a1 * e1 + a2 * e2
+    be = b0 * e0 + b1 * e1 + b2 * e2
+    # alpha coefficients of n/|n|^2 per vertex (see _side); the overall sign makes g = d theta/dx
+    ka = (-(ae - ll) / length, ae / length, -length)
+    kb = (-(be - ll) / length, be / length, -length)
+    na = (na0 / qa, na1 / qa, na2 / qa)
+    nb = (nb0 / qb, nb1 / qb, nb2 / qb)
+    for c in range(3):
+        g[0, c] = ka[0] * na[c] + kb[0] * nb[c]
+        g[1, c] = ka[1] * na[c] + kb[1] * nb[c]
+        g[2, c] = ka[2] * na[c]
+        g[3, c] = kb[2] * nb[c]
+    return theta
+
+
+@njit(cache=True)
 def _angles(x, hinges):
     out = np.empty(len(hinges))
+    g = np.zeros((4, 3))
     for h in range(len(hinges)):
-        i, j, k, m = hinges[h]
-        out[h] = _angle(x[i], x[j], x[k], x[m])
+        out[h] = _gradient_into(x, hinges[h], g)
     return out
 
 
 @njit(cache=True)
 def _hinge_terms(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, forces, blocks):
     """Forces -dE/dtheta grad theta into forces; minus the Hessian blocks (h, 12, 12), zero at ghosts."""
+    exact = want_jac and not psd
+    g = np.zeros((4, 3))
+    hess = np.zeros((1, 1, 1, 1))
     for h in range(len(hinges)):
         idx = hinges[h]
-        theta, g, hess = _dihedral(x[idx[0]], x[idx[1]], x[idx[2]], x[idx[3]], want_jac and not psd)
+        if exact:
+            theta, g, hess = _dihedral(x[idx[0]], x[idx[1]], x[idx[2]], x[idx[3]], True)
+        else:
+            _gradient_into(x, idx, g)
         c1, c2 = dedtheta[h], d2edtheta2[h]
         for a in range(4):
             if idx[a] < n_free:
@@ -134,7 +170,7 @@ def _hinge_terms(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, forces,
                 for r in range(3):
                     for c in range(3):
                         val = c2 * g[a, r] * g[b, c]
-                        if not psd:
+                        if exact:
                             val += c1 * hess[a, r, b, c]
                         blocks[h, a * 3 + r, b * 3 + c] = -val
 
@@ -186,6 +222,8 @@ class BendingForce:
         self.n = model.n_vertices
         self.psd = psd
         self.materials = model.materials
+        self.linear = all(m.moment_warp is None and m.moment_weft is None and m.moment_bias is None
+                          for m in model.materials)
         hinges = model.hinges
         tris = model.hinge_triangles
         ghost = np.zeros((0, 4), dtype=np.int64)
@@ -236,7 +274,8 @@ class BendingForce:
         theta = _angles(xa, self.hinges)
         kappa = theta / self.dual
         moment, stiffness = self._moments(kappa)
-        energy = float(np.sum(self.length * self.dual * _moment_integral(self, kappa)))
+        work = 0.5 * stiffness * kappa**2 if self.linear else _moment_integral(self, kappa)
+        energy = float(np.sum(self.length * self.dual * work))
         forces = np.zeros((self.n, 3))
         blocks = np.zeros((len(self.hinges) if jacobian else 0, 12, 12))
         # E = |e| d W(theta/d): dE/dtheta = |e| M, d2E/dtheta2 = |e| M'/d.
@@ -247,12 +286,10 @@ class BendingForce:
 
 
 def _moment_integral(force: BendingForce, kappa: np.ndarray) -> np.ndarray:
-    """W(kappa) = int_0^|kappa| M: exact for linear laws; for curves 8-point Gauss-Legendre on
-    each interval between the curves' break points (where the blended law is smooth)."""
+    """W(kappa) = int_0^|kappa| M by 8-point Gauss-Legendre on each interval between the curves'
+    break points (where the blended law is smooth)."""
     curves = [c for m in force.materials for c in (m.moment_warp, m.moment_weft, m.moment_bias)
               if c is not None]
-    if not curves:
-        return 0.5 * force._moments(kappa)[1] * kappa**2
     k = np.abs(kappa)
     breaks = np.unique(np.concatenate([[0.0], *[np.asarray(c.x) for c in curves], [np.inf]]))
     breaks = breaks[breaks >= 0]
