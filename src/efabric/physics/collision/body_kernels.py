@@ -1,0 +1,88 @@
+"""Numba kernels of cloth-versus-body collision: nearest surface point and swept (CCD) contact."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from efabric.physics.collision.geometry import closest_on_triangle, coplanar_times, pseudo_normal
+from efabric.physics.collision.spatial_hash import query_box
+
+
+@njit(cache=True)
+def nearest_surface(points, active, V, tris, face_n, edge_n, vert_n, lo, hi, cell, start, items, radius):
+    """For each active point: nearest triangle within `radius` (or -1), signed distance,
+    barycentric weights and outward unit normal (direction from the surface to the point)."""
+    n = points.shape[0]
+    tri = np.full(n, -1, dtype=np.int64)
+    dist = np.full(n, np.inf)
+    bary = np.zeros((n, 3))
+    normal = np.zeros((n, 3))
+    stamp = np.full(tris.shape[0], -1, dtype=np.int64)
+    buf = np.empty(tris.shape[0], dtype=np.int64)
+    for i in range(n):
+        if not active[i]:
+            continue
+        p = points[i]
+        found = query_box(p - radius, p + radius, lo, hi, cell, start, items, stamp, i, buf)
+        best = radius
+        for j in range(found):
+            k = buf[j]
+            a, b, c = V[tris[k, 0]], V[tris[k, 1]], V[tris[k, 2]]
+            wa, wb, wc = closest_on_triangle(p, a, b, c)
+            q = wa * a + wb * b + wc * c
+            d = np.sqrt(((p - q) ** 2).sum())
+            if d < best:
+                best = d
+                pn = pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n)
+                side = 1.0 if (p - q) @ pn >= 0.0 else -1.0
+                tri[i] = k
+                dist[i] = side * d
+                bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
+                if d > 1e-9:
+                    normal[i] = side * (p - q) / d
+                else:
+                    normal[i] = pn
+    return tri, dist, bary, normal
+
+
+@njit(cache=True)
+def swept_contact(x0, x1, active, V0, V1, tris, lo, hi, cell, start, items, tol):
+    """For each active point moving x0 -> x1 against triangles moving V0 -> V1: the earliest
+    time t in [0, 1] it enters a triangle from the front (-1 if none), the triangle, its weights."""
+    n = x0.shape[0]
+    hit_t = np.full(n, -1.0)
+    tri = np.full(n, -1, dtype=np.int64)
+    bary = np.zeros((n, 3))
+    stamp = np.full(tris.shape[0], -1, dtype=np.int64)
+    buf = np.empty(tris.shape[0], dtype=np.int64)
+    roots = np.empty(3)
+    for i in range(n):
+        if not active[i]:
+            continue
+        qlo = np.minimum(x0[i], x1[i]) - tol
+        qhi = np.maximum(x0[i], x1[i]) + tol
+        found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, i, buf)
+        best = 2.0
+        for j in range(found):
+            k = buf[j]
+            ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
+            m = coplanar_times(x0[i], x1[i], V0[ia], V1[ia], V0[ib], V1[ib], V0[ic], V1[ic], roots)
+            for r in range(m):
+                t = roots[r]
+                if t >= best:
+                    break
+                p = x0[i] + t * (x1[i] - x0[i])
+                a = V0[ia] + t * (V1[ia] - V0[ia])
+                b = V0[ib] + t * (V1[ib] - V0[ib])
+                c = V0[ic] + t * (V1[ic] - V0[ic])
+                wa, wb, wc = closest_on_triangle(p, a, b, c)
+                q = wa * a + wb * b + wc * c
+                if ((p - q) ** 2).sum() <= tol * tol:
+                    best = t
+                    tri[i] = k
+                    bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
+                    break
+        if best <= 1.0:
+            hit_t[i] = best
+    return hit_t, tri, bary

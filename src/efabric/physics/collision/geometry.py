@@ -1,0 +1,190 @@
+"""Narrow-phase geometry in Numba: closest points, pseudo-normals, segment-triangle and CCD tests."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def closest_on_triangle(p, a, b, c):
+    """Barycentric weights (wa, wb, wc) of the point of triangle abc closest to p.
+
+    Voronoi-region walk of Ericson, Real-Time Collision Detection (2005) 5.1.5; weights that
+    are exactly zero mark the edge or vertex region (used to pick the pseudo-normal).
+    """
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = ab @ ap
+    d2 = ac @ ap
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 1.0, 0.0, 0.0
+    bp = p - b
+    d3 = ab @ bp
+    d4 = ac @ bp
+    if d3 >= 0.0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3)
+        return 1.0 - t, t, 0.0
+    cp = p - c
+    d5 = ab @ cp
+    d6 = ac @ cp
+    if d6 >= 0.0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6)
+        return 1.0 - t, 0.0, t
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return 0.0, 1.0 - t, t
+    s = 1.0 / (va + vb + vc)
+    return 1.0 - (vb + vc) * s, vb * s, vc * s
+
+
+@njit(cache=True)
+def pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n):
+    """Face, edge or vertex pseudo-normal of triangle k at the region given by the weights.
+
+    Baerentzen & Aanaes (2005): the sign of (p - q) . n_pseudo tells inside from outside.
+    """
+    zeros = (wa == 0.0) + (wb == 0.0) + (wc == 0.0)
+    if zeros == 0:
+        return face_n[k]
+    if zeros == 1:
+        if wc == 0.0:
+            return edge_n[k, 0]
+        if wa == 0.0:
+            return edge_n[k, 1]
+        return edge_n[k, 2]
+    if wa != 0.0:
+        return vert_n[tris[k, 0]]
+    if wb != 0.0:
+        return vert_n[tris[k, 1]]
+    return vert_n[tris[k, 2]]
+
+
+def edge_index(tris: np.ndarray) -> np.ndarray:
+    """Undirected edge index (3m,) of the half-edges: all ab first, then all bc, then all ca."""
+    half = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    _, inverse = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
+    return inverse.ravel()
+
+
+def mesh_normals(
+    vertices: np.ndarray, tris: np.ndarray, edges: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit face normals (m, 3), edge normals (m, 3, 3) for edges ab, bc, ca, angle-weighted vertex normals.
+
+    `edges` is edge_index(tris), passed in when the same mesh is updated every step.
+    """
+    a, b, c = (vertices[tris[:, k]] for k in range(3))
+    n = np.cross(b - a, c - a)
+    face = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    m = len(tris)
+    inverse = edge_index(tris) if edges is None else edges
+    summed = np.zeros((inverse.max() + 1, 3))
+    np.add.at(summed, inverse, np.tile(face, (3, 1)))
+    edge = summed[inverse]
+    edge /= np.maximum(np.linalg.norm(edge, axis=1, keepdims=True), 1e-300)
+    edge = edge.reshape(3, m, 3).transpose(1, 0, 2).copy()
+    vert = np.zeros_like(vertices, dtype=float)
+    corners = (a, b, c)
+    for k in range(3):
+        u = corners[(k + 1) % 3] - corners[k]
+        w = corners[(k + 2) % 3] - corners[k]
+        cosang = np.einsum("ij,ij->i", u, w) / np.maximum(
+            np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+        np.add.at(vert, tris[:, k], face * np.arccos(np.clip(cosang, -1, 1))[:, None])
+    vert /= np.maximum(np.linalg.norm(vert, axis=1, keepdims=True), 1e-300)
+    return face, edge, vert
+
+
+@njit(cache=True)
+def segment_hits_triangle(p, q, a, b, c) -> bool:
+    """Does the closed segment pq cross triangle abc (Moller-Trumbore, edges inclusive)?"""
+    e1 = b - a
+    e2 = c - a
+    d = q - p
+    h = np.cross(d, e2)
+    det = e1 @ h
+    if abs(det) < 1e-300:
+        return False
+    inv = 1.0 / det
+    s = p - a
+    u = (s @ h) * inv
+    if u < 0.0 or u > 1.0:
+        return False
+    qq = np.cross(s, e1)
+    v = (d @ qq) * inv
+    if v < 0.0 or u + v > 1.0:
+        return False
+    t = (e2 @ qq) * inv
+    return 0.0 <= t <= 1.0
+
+
+@njit(cache=True)
+def _cubic(c0, c1, c2, c3, t):
+    return ((c3 * t + c2) * t + c1) * t + c0
+
+
+@njit(cache=True)
+def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
+    """Times t in [0, 1] (ascending, into `out`; returns how many) at which the point
+    p(t) enters the plane of triangle a(t) b(t) c(t) from its front side, all moving linearly.
+
+    The triple product ((b-a) x (c-a)) . (p-a) is a cubic in t (Provot 1997); its roots are
+    bracketed between the critical points and refined by bisection.
+    """
+    A = b0 - a0
+    dA = (b1 - a1) - A
+    B = c0 - a0
+    dB = (c1 - a1) - B
+    C = p0 - a0
+    dC = (p1 - a1) - C
+    AxB = np.cross(A, B)
+    mix = np.cross(dA, B) + np.cross(A, dB)
+    dAxdB = np.cross(dA, dB)
+    k0 = AxB @ C
+    k1 = mix @ C + AxB @ dC
+    k2 = dAxdB @ C + mix @ dC
+    k3 = dAxdB @ dC
+    ts = np.empty(4)
+    ts[0] = 0.0
+    m = 1
+    qa, qb, qc = 3.0 * k3, 2.0 * k2, k1
+    if abs(qa) > 1e-300:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc > 0.0:
+            r = np.sqrt(disc)
+            for s in ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)):
+                if 0.0 < s < 1.0:
+                    ts[m] = s
+                    m += 1
+    elif abs(qb) > 1e-300:
+        s = -qc / qb
+        if 0.0 < s < 1.0:
+            ts[m] = s
+            m += 1
+    ts[m] = 1.0
+    m += 1
+    ts[:m] = np.sort(ts[:m])
+    found = 0
+    for i in range(m - 1):
+        lo, hi = ts[i], ts[i + 1]
+        flo, fhi = _cubic(k0, k1, k2, k3, lo), _cubic(k0, k1, k2, k3, hi)
+        if not (flo >= 0.0 and fhi <= 0.0 and flo != fhi):
+            continue
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            if _cubic(k0, k1, k2, k3, mid) > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        out[found] = hi
+        found += 1
+    return found

@@ -1,0 +1,118 @@
+"""Broad phase, narrow phase, CCD and the final-state checks against brute force and geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from efabric.physics.collision.body_kernels import nearest_surface, swept_contact
+from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
+from efabric.physics.collision.geometry import closest_on_triangle, mesh_normals
+from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
+from efabric.physics.grid import rectangle_mesh
+
+RNG = np.random.default_rng(7)
+
+
+def sphere(radius=0.2, subdivisions=3):
+    s = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return np.array(s.vertices), np.array(s.faces, dtype=np.int64)
+
+
+def test_spatial_hash_pairs_equal_brute_force():
+    lo = RNG.uniform(-1, 1, (300, 3))
+    hi = lo + RNG.uniform(0, 0.2, (300, 3))
+    qlo = RNG.uniform(-1, 1, (200, 3))
+    qhi = qlo + RNG.uniform(0, 0.3, (200, 3))
+    first, second = SpatialHash(lo, hi, cell=0.17).pairs(qlo, qhi)
+    got = set(zip(first.tolist(), second.tolist(), strict=True))
+    overlap = np.all((lo[None] <= qhi[:, None]) & (hi[None] >= qlo[:, None]), axis=2)
+    want = set(zip(*np.nonzero(overlap), strict=True))
+    assert got == {(int(a), int(b)) for a, b in want}
+    assert len(first) == len(got)  # each pair once
+
+
+def test_closest_point_matches_dense_sampling():
+    for _ in range(50):
+        a, b, c = RNG.normal(size=(3, 3))
+        p = RNG.normal(size=3) * 2
+        w = closest_on_triangle(p, a, b, c)
+        q = w[0] * a + w[1] * b + w[2] * c
+        s, t = np.meshgrid(np.linspace(0, 1, 201), np.linspace(0, 1, 201))
+        keep = s + t <= 1
+        samples = a + s[keep, None] * (b - a) + t[keep, None] * (c - a)
+        assert np.linalg.norm(p - q) <= np.linalg.norm(samples - p, axis=1).min() + 1e-12
+        assert np.linalg.norm(p - q) >= np.linalg.norm(samples - p, axis=1).min() - 0.02
+
+
+def test_signed_distance_to_sphere_mesh():
+    v, f = sphere()
+    pts = RNG.normal(size=(400, 3))
+    pts = pts / np.linalg.norm(pts, axis=1, keepdims=True) * RNG.uniform(0.17, 0.23, (400, 1))
+    face, edge, vert = mesh_normals(v, f)
+    h = SpatialHash(*triangle_boxes(v, f, 0.05))
+    tri, dist, bary, normal = nearest_surface(pts, np.ones(400, bool), v, f, face, edge, vert,
+                                              h.lo, h.hi, h.cell, h.start, h.items, 0.05)
+    r = np.linalg.norm(pts, axis=1)
+    # the mesh is inscribed: its distance lies within the chord sag of the analytic sphere's
+    assert np.all(tri >= 0)
+    far = np.abs(r - 0.2) > 3e-3
+    assert np.all(np.sign(dist[far]) == np.sign(r[far] - 0.2))
+    assert np.allclose(dist, r - 0.2, atol=3e-3)
+    radial = pts / r[:, None]
+    assert np.all(np.einsum("ij,ij->i", normal, radial) > 0.9)
+    brute = np.array([min(np.linalg.norm(p - sum(w * v[t] for w, t in zip(closest_on_triangle(p, *v[t3]), t3,
+                                                                             strict=True)))
+                          for t3 in f) for p in pts[:40]])
+    assert np.allclose(np.abs(dist[:40]), brute, atol=1e-12)
+
+
+def test_ccd_catches_a_fast_vertex_crossing_a_triangle():
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    f = np.array([[0, 1, 2]])
+    h = SpatialHash(*triangle_boxes(v, f, 1e-3))
+    x0 = np.array([[0.2, 0.2, 0.5], [0.2, 0.2, -0.5], [0.8, 0.8, 0.5]])
+    x1 = np.array([[0.2, 0.2, -0.5], [0.2, 0.2, 0.5], [0.8, 0.8, -0.5]])
+    t, tri, bary = swept_contact(x0, x1, np.ones(3, bool), v, v, f, h.lo, h.hi, h.cell, h.start,
+                                 h.items, 1e-7)
+    assert abs(t[0] - 0.5) < 1e-9 and tri[0] == 0
+    assert np.allclose(bary[0], [0.6, 0.2, 0.2])
+    assert tri[1] == -1  # leaving through the back is not a collision
+    assert tri[2] == -1  # passes beside the triangle
+
+
+def test_ccd_with_a_moving_triangle():
+    v0 = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    v1 = v0 + [0, 0, 1.0]  # the triangle sweeps up through a resting point
+    f = np.array([[0, 1, 2]])
+    h = SpatialHash(*triangle_boxes(v0, f, 1e-3, v1))
+    x = np.array([[0.25, 0.25, 0.3]])
+    t, tri, _ = swept_contact(x, x, np.ones(1, bool), v0, v1, f, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+    assert tri[0] == 0 and abs(t[0] - 0.3) < 1e-9  # the front face (+z) reaches the point
+    t, tri, _ = swept_contact(x, x, np.ones(1, bool), v1, v0, f, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+    assert tri[0] == -1  # coming down, the point meets the back of the face: not a contact
+
+
+def test_count_inside_sphere():
+    v, f = sphere()
+    pts = RNG.uniform(-0.3, 0.3, (2000, 3))
+    r = np.linalg.norm(pts, axis=1)
+    clear = np.abs(r - 0.2) > 3e-3
+    assert count_inside(pts[clear], v, f) == int(np.sum(r[clear] < 0.2))
+
+
+def test_intersecting_triangle_pairs():
+    p2, tris = rectangle_mesh(1.0, 1.0, 8, 8)
+    flat = np.column_stack([p2, np.zeros(len(p2))])
+    assert count_intersecting_triangle_pairs(flat, tris) == 0
+    crossed = np.column_stack([p2[:, 0], np.full(len(p2), 0.5), p2[:, 1] - 0.5])
+    both = np.concatenate([flat, crossed])
+    pairs = count_intersecting_triangle_pairs(both, np.concatenate([tris, tris + len(p2)]))
+    # a vertical sheet through the middle row of a flat one: every pair along the line crosses
+    assert pairs > 0
+    from efabric.physics.collision.checks import _intersecting
+
+    m = 2 * len(tris)
+    i, j = np.triu_indices(m, 1)
+    brute = _intersecting(i, j, both, np.concatenate([tris, tris + len(p2)]))
+    assert pairs == brute
