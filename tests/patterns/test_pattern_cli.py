@@ -211,10 +211,19 @@ def test_bad_edits_leave_the_project_untouched(skirt, capsys):
     assert {p.name: p.read_bytes() for p in skirt.iterdir()} == before
 
 
+def test_plot_writes_a_png(skirt, tmp_path, capsys):
+    code, out, _ = run(capsys, "pattern", "plot", skirt, "-o", tmp_path / "p.png", "--json")
+    assert code == 0 and json.loads(out)["pieces"] == 3
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+    code, _, err = run(capsys, "pattern", "plot", skirt, "-o", tmp_path / "p.svg")
+    assert code == 2 and "PNG" in err and not (tmp_path / "p.svg").exists()
+
+
 def test_every_command_has_help(capsys):
     for args in (
         ["pattern", "import"],
         ["pattern", "mirror"],
+        ["pattern", "plot"],
         ["seam", "add"],
         ["seam", "check"],
         ["seam", "belt"],

@@ -15,6 +15,7 @@ from efabric.errors import PatternError
 from efabric.patterns.mesh import mesh_piece, mesh_quality
 from efabric.patterns.operations import copy_piece, delete_piece, mirror_piece, rename_piece
 from efabric.patterns.pieces import Pattern
+from efabric.patterns.plot import save_pattern_png
 from efabric.patterns.project import (
     GarmentProject,
     MeshSettings,
@@ -242,6 +243,22 @@ def rename_command(
         _record(project, op="rename", piece=piece, new=new)
 
     _edit_pieces(directory, change, as_json)
+
+
+@pattern_app.command("plot")
+def plot_command(
+    directory: Path = DIR_ARG,
+    out: Path = typer.Option(..., "-o", "--out", help="PNG file to write."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Draw the project's pieces (meshes where meshed), grain arrows, seams and belt points as a PNG."""
+    project = load_project(directory)
+    if out.suffix.lower() != ".png":
+        raise PatternError("the picture is written as PNG: give a .png file", path=out)
+    title = f"{directory.name}: {len(project.pattern.pieces)} pieces, {len(project.seams)} seams"
+    save_pattern_png(out, project.pattern, project.meshes, project.seams, title=title)
+    data = {"png": str(out), "pieces": len(project.pattern.pieces), "seams": len(project.seams)}
+    _emit(as_json, data, [f"wrote {out}"])
 
 
 RANGE_HELP = (
