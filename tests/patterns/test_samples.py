@@ -105,3 +105,21 @@ def test_bad_measurements():
         skirt(Measurements(waist=-0.1))
     with pytest.raises(PatternError, match="hip"):
         skirt(Measurements(hip=0.5, waist=0.9))
+
+
+@pytest.mark.parametrize("draft", [skirt, dress])
+@pytest.mark.parametrize("spacing", [0.01, 0.035])
+def test_seams_survive_regularisation(draft, spacing):
+    # the pipeline regularises with seam ends kept: the seams must still be clean afterwards
+    from efabric.patterns.regularise import regularise_pattern
+    from efabric.patterns.seams import check_seams
+
+    pattern, seams = draft()
+    reg, reg_seams = regularise_pattern(pattern, seams, spacing=spacing)
+    assert check_seams(reg, reg_seams, length_tolerance=1e-3) == []
+    for before, after in zip(seams, reg_seams, strict=True):
+        for r0, r1 in ((before.a, after.a), (before.b, after.b)):
+            p0, p1 = pattern.piece(r0.piece), reg.piece(r1.piece)
+            assert np.allclose(p1.outline[r1.start], p0.outline[r0.start], atol=1e-12)
+            assert np.allclose(p1.outline[r1.end], p0.outline[r0.end], atol=1e-12)
+            assert range_length(p1, r1) == pytest.approx(range_length(p0, r0), abs=2e-3)
