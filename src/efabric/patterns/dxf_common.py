@@ -35,7 +35,8 @@ def open_dxf(path: str | Path) -> ezdxf.document.Drawing:
     try:
         return ezdxf.readfile(str(p))
     except Exception as exc:  # ezdxf raises many kinds on foreign or truncated input
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        text = str(exc).replace(f"File '{p}' is", "it is").strip()
+        reason = text.splitlines()[0] if text else type(exc).__name__
         raise PatternError(f"not a readable DXF file ({reason})", path=path) from None
 
 
