@@ -12,14 +12,22 @@ from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.seams import Seam, range_points
 
+MAX_LEGEND = 12  # seams named in the legend; more would hide the pieces
+
 
 def layout(pattern: Pattern, gap: float = 0.05) -> dict[str, np.ndarray]:
-    """Offset (m) of each piece so the pieces sit in one row, left to right, bottoms aligned."""
-    offsets, x = {}, 0.0
-    for p in pattern.pieces:
-        lo, hi = p.outline.min(axis=0), p.outline.max(axis=0)
-        offsets[p.name] = np.array([x - lo[0], -lo[1]])
-        x += hi[0] - lo[0] + gap
+    """Offset (m) of each piece so the pieces sit in rows, left to right, rows about 1.6 times as
+    wide as the square root of the pieces' total bounding-box area."""
+    boxes = [(p.outline.min(axis=0), p.outline.max(axis=0)) for p in pattern.pieces]
+    sizes = [hi - lo for lo, hi in boxes]
+    row_width = max([1.6 * float(np.sqrt(sum(w * h for w, h in sizes)))] + [float(w) for w, _ in sizes])
+    offsets, x, y, row_height = {}, 0.0, 0.0, 0.0
+    for p, (lo, _), (w, h) in zip(pattern.pieces, boxes, sizes, strict=True):
+        if x > 0 and x + w > row_width:
+            x, y, row_height = 0.0, y - row_height - gap, 0.0
+        offsets[p.name] = np.array([x - lo[0], y - h - lo[1]])
+        x += w + gap
+        row_height = max(row_height, float(h))
     return offsets
 
 
@@ -34,9 +42,12 @@ def plot_pattern(
     `pairs_every`-th vertex pair joined by a thin line."""
     meshes = meshes or {}
     offsets = layout(pattern)
-    width = max(sum(np.ptp(p.outline[:, 0]) for p in pattern.pieces), 0.1)
-    height = max((np.ptp(p.outline[:, 1]) for p in pattern.pieces), default=0.1)
-    fig = Figure(figsize=(min(16.0, 3.0 + 8.0 * width / max(height, 1e-9)), 8.0), dpi=110)
+    placed = [p.outline + offsets[p.name] for p in pattern.pieces] or [np.zeros((1, 2))]
+    extent = np.ptp(np.vstack(placed), axis=0) + 0.1
+    aspect = float(extent[0] / extent[1])
+    fig = Figure(
+        figsize=(min(16.0, 2.0 + 8.0 * aspect), 8.0 if aspect < 1.75 else 2.0 + 14.0 / aspect), dpi=110
+    )
     ax = fig.add_subplot()
     for p in pattern.pieces:
         o = offsets[p.name]
@@ -48,7 +59,7 @@ def plot_pattern(
             closed = np.vstack([loop, loop[:1]]) + o
             ax.plot(closed[:, 0], closed[:, 1], color="k", lw=0.9)
         c = p.outline.mean(axis=0) + o
-        arrow = 0.15 * float(np.ptp(p.outline[:, 1])) * np.asarray(p.grain)
+        arrow = 0.3 * float(np.ptp(p.outline @ np.asarray(p.grain))) * np.asarray(p.grain)
         ax.annotate("", xy=c + arrow, xytext=c - arrow, arrowprops={"arrowstyle": "<->", "color": "tab:blue"})
         ax.text(c[0], c[1], f" {p.name}", fontsize=8, color="tab:blue")
         if p.belt_points:
@@ -67,8 +78,8 @@ def plot_pattern(
     ax.set_aspect("equal")
     ax.set_xlabel("m")
     ax.set_ylabel("m")
-    if seams:
-        ax.legend(fontsize=7, loc="upper right")
+    if seams and len(seams) <= MAX_LEGEND:
+        ax.legend(fontsize=7, loc="best")
     if title:
         ax.set_title(title)
     fig.tight_layout()
