@@ -83,6 +83,8 @@ def solve_static(
     """
     if merit not in ("energy", "residual"):
         raise ValueError(f"merit must be 'energy' or 'residual', got {merit!r}")
+    if load_steps < 1 or max_iter < 0:
+        raise ValueError("load_steps must be at least 1 and max_iter not negative")
     x = np.array(x0, dtype=float)
     if x.shape != (model.n_vertices, 3):
         raise ValueError(f"x0 must have shape ({model.n_vertices}, 3), got {x.shape}")
