@@ -51,7 +51,10 @@ def full_piece() -> Piece:
         grain=(math.cos(0.3), math.sin(0.3)),
         notches=outline[[3, 20]],
         drill_holes=np.array([[0.2, -0.95]]),
-        internal_lines=(np.array([[0.0, -1.0], [0.1, -1.05], [0.2, -1.0]]),),
+        internal_lines=(
+            np.array([[0.0, -1.0], [0.1, -1.05], [0.2, -1.0]]),
+            np.array([[0.0, -0.9], [0.05, -0.9], [0.05, -0.85], [0.0, -0.9]]),  # a closed mark
+        ),
         mirror_line=outline[[0, 18]],
         corners=(0, 9, 18, 27),
         quantity=2,

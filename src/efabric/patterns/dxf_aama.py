@@ -142,6 +142,11 @@ def _with_points(points: np.ndarray, extra: np.ndarray) -> np.ndarray:
     return np.vstack([points, *new]) if new else points
 
 
+def _drawn(curve: Curve) -> np.ndarray:
+    """A curve's points as drawn: a closed one ends where it starts."""
+    return np.vstack([curve.points, curve.points[:1]]) if curve.closed else curve.points
+
+
 def _line(curves: list[Curve]) -> np.ndarray | None:
     """The first line of a layer as (2, 2) start/end, or None."""
     return None if not curves else curves[0].points[[0, -1]].copy()
@@ -183,7 +188,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
         grain=grain,
         notches=_with_points(_points(pb.block, NOTCH_LAYERS, scale), slits),
         drill_holes=_points(pb.block, {"13"}, scale),
-        internal_lines=tuple(c.points for c in _curves(pb.block, "8", scale, tol, path, label)),
+        internal_lines=tuple(_drawn(c) for c in _curves(pb.block, "8", scale, tol, path, label)),
         mirror_line=_line(_curves(pb.block, "6", scale, tol, path, label)),
         grain_line=grain_line,
         corners=tuple(sorted(corners)),
