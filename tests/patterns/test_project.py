@@ -176,3 +176,16 @@ def test_belt_points_for_unknown_piece_are_an_error(tmp_path):
     with pytest.raises(ConfigError, match="does not have"):
         load_project(tmp_path / "g")
     assert (tmp_path / "g" / PROJECT_FILE).exists()
+
+
+def test_stale_mesh_and_duplicate_names_are_refused(tmp_path):
+    save_project(tmp_path / "g", sample_project())
+    poly = (tmp_path / "g" / "back.poly").read_text()
+    (tmp_path / "g" / "back.poly").write_text(poly.replace("0 1.2 1.0 1", "0 1.25 1.0 1", 1))
+    with pytest.raises(ConfigError, match="mesh does not match"):
+        load_project(tmp_path / "g")
+    save_project(tmp_path / "h", sample_project())
+    text = (tmp_path / "h" / PROJECT_FILE).read_text()
+    (tmp_path / "h" / PROJECT_FILE).write_text(text.replace('name = "back"', 'name = "Front panel"'))
+    with pytest.raises(ConfigError, match="two pieces have this name"):
+        load_project(tmp_path / "h")

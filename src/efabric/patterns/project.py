@@ -198,12 +198,12 @@ class GarmentProject:
         return out
 
 
+def _array(line: list[tuple[float, float]] | None) -> np.ndarray | None:
+    return None if line is None else np.array(line, dtype=float)
+
+
 def _piece(entry: PieceEntry, poly_path: Path, belt: tuple[int, ...]) -> Piece:
     shape = poly_piece(read_poly(poly_path), entry.name, poly_path)
-
-    def arr(line):
-        return None if line is None else np.array(line, dtype=float)
-
     try:
         return shape.with_(
             grain=entry.grain,
@@ -212,8 +212,8 @@ def _piece(entry: PieceEntry, poly_path: Path, belt: tuple[int, ...]) -> Piece:
             size=entry.size,
             category=entry.category,
             annotation=entry.annotation,
-            mirror_line=arr(entry.mirror_line),
-            grain_line=arr(entry.grain_line),
+            mirror_line=_array(entry.mirror_line),
+            grain_line=_array(entry.grain_line),
             belt_points=belt,
         )
     except EfabricError as ex:
@@ -238,13 +238,21 @@ def load_project(directory: str | Path) -> GarmentProject:
         if entry.mesh:
             node, ele, poly = (d / f"{entry.mesh}{ext}" for ext in MESH_EXTENSIONS)
             nodes = read_node(node)
-            meshes[entry.name] = files_mesh(
+            mesh = files_mesh(
                 entry.name, nodes, read_ele(ele, nodes.first_index), read_poly(poly), piece.grain
             )
-    pattern = Pattern([], config.source, config.units or "m")
-    for p in pieces:
-        pattern.add(p)
-    return GarmentProject(config, pattern, seam_data.seams, meshes)
+            if not np.array_equal(mesh.vertices[mesh.boundary], piece.outline):
+                raise ConfigError(
+                    "mesh does not match the piece's outline: run efabric mesh again", path=node
+                )
+            meshes[entry.name] = mesh
+    names = [p.name for p in pieces]
+    if len(set(names)) < len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise ConfigError("two pieces have this name", path=d / PROJECT_FILE, item=twice)
+    return GarmentProject(
+        config, Pattern(pieces, config.source, config.units or "m"), seam_data.seams, meshes
+    )
 
 
 def _write_all(folder: Path, project: GarmentProject) -> ProjectFile:
