@@ -231,3 +231,20 @@ def test_every_command_has_help(capsys):
     ):
         code, out, _ = run(capsys, *args, "--help")
         assert code == 0 and "Usage" in out and "--json" in out
+
+
+def test_real_garmentcode_shirt_through_the_command_line(real_data, tmp_path, capsys):
+    spec = real_data / "garmentcode" / "shirt_mean_specification.json"
+    if not spec.is_file():
+        pytest.skip("shirt_mean_specification.json is not in ../shared/data/real/garmentcode")
+    code, out, _ = run(
+        capsys, "pattern", "import", spec, "-o", tmp_path / "shirt", "--spacing", "0.02", "--json"
+    )
+    assert code == 0 and json.loads(out)["seams"] == 18
+    code, out, _ = run(capsys, "seam", "check", tmp_path / "shirt", "--json")
+    assert code == 0 and json.loads(out)["problems"] == []  # stitches become equal-count seams
+    code, out, _ = run(capsys, "mesh", tmp_path / "shirt", "--json")
+    rows = json.loads(out)["pieces"]
+    assert code == 0 and len(rows) == 8
+    assert all(r["boundary_preserved"] and r["area_relative_error"] < 1e-9 for r in rows)
+    assert all(r["min_angle_deg"] >= 28 and r["below_bound_triangles"] == 0 for r in rows)

@@ -135,3 +135,33 @@ def test_grading_leaves_even_sides_and_points_per_side_alone():
     tiny = Piece("t", np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.001], [0.0, 0.001]]))
     c, _ = regularise(tiny, points_per_side=2, grading=1.5)
     assert len(c.outline) == 12
+
+
+def distance_to_polyline(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Distance from each point to the closed polygon's boundary."""
+    a, b = loop, np.roll(loop, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum("pkj,kj->pk", points[:, None, :] - a, ab) / np.einsum("kj,kj->k", ab, ab), 0, 1)
+    nearest = a + t[..., None] * ab
+    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(min_value=3, max_value=40),
+    seed=st.integers(0, 10_000),
+    spacing=st.floats(min_value=0.005, max_value=0.2),
+    angle=st.floats(min_value=5.0, max_value=90.0),
+)
+def test_property_new_points_lie_on_the_old_outline_and_side_ends_are_exact(n, seed, spacing, angle):
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 2 * np.pi, n))
+    if np.min(np.diff(np.r_[t, t[0] + 2 * np.pi])) < 1e-3:
+        return
+    r = rng.uniform(0.2, 0.5, n)
+    piece = Piece("star", np.column_stack([r * np.cos(t), r * np.sin(t)]))
+    new, mapping = regularise(piece, corner_angle=angle, spacing=spacing)
+    assert distance_to_polyline(new.outline, piece.outline).max() < 1e-12
+    for old, i in mapping.items():
+        np.testing.assert_array_equal(new.outline[i], piece.outline[old])
+    assert list(mapping) == list(side_breaks(piece.outline, angle))
