@@ -13,39 +13,49 @@ from efabric.patterns.pieces import polygon_area
 ZERO_AREA_RATIO = 1e-9
 
 
-def segment_crossings(loop: np.ndarray, block: int = 512) -> list[tuple[int, int]]:
+def candidate_pairs(lo: np.ndarray, hi: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j), i != j, of boxes [lo, hi] that overlap within `pad` (sweep along x).
+
+    Boxes are sorted by their left side; box k can only meet the boxes after it whose left side is
+    left of its right side, found by one binary search each.
+    """
+    order = np.argsort(lo[:, 0], kind="stable")
+    left = lo[order, 0]
+    stop = np.searchsorted(left, hi[order, 0] + pad, side="right")
+    counts = np.maximum(stop - np.arange(len(order)) - 1, 0)
+    first = np.repeat(np.arange(len(order)), counts)
+    second = first + 1 + (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts))
+    i, j = order[first], order[second]
+    keep = (lo[i, 1] <= hi[j, 1] + pad) & (lo[j, 1] <= hi[i, 1] + pad)
+    return i[keep], j[keep]
+
+
+def segment_crossings(loop: np.ndarray) -> list[tuple[int, int]]:
     """Pairs (i, j), i < j, of non-adjacent edges of a closed polygon that touch or cross.
 
-    Edge i joins vertex i to vertex i+1 (wrapping); orientation tests on whole blocks of edge pairs.
+    Edge i joins vertex i to vertex i+1 (wrapping); orientation tests on the pairs whose bounding
+    boxes overlap (`candidate_pairs`), so the cost grows with n log n for ordinary outlines.
     """
     p = np.asarray(loop, dtype=float)
     n = len(p)
     a, b = p, np.roll(p, -1, axis=0)
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
     scale = float(np.ptp(p, axis=0).max()) or 1.0
     eps = 1e-12 * scale * scale
-    found: list[tuple[int, int]] = []
-    j = np.arange(n)
-    for start in range(0, n, block):
-        i = np.arange(start, min(start + block, n))[:, None]
-        # bounding boxes first: most pairs are far apart
-        near = np.all((lo[i] <= hi[j] + 1e-12 * scale) & (lo[j] <= hi[i] + 1e-12 * scale), axis=2)
-        adjacent = (j == i) | (j == (i + 1) % n) | (i == (j + 1) % n)
-        ii, jj = np.nonzero(near & ~adjacent & (j > i))
-        if len(ii) == 0:
-            continue
-        ii = ii + start
-        d1 = _orient(a[ii], b[ii], a[jj])
-        d2 = _orient(a[ii], b[ii], b[jj])
-        d3 = _orient(a[jj], b[jj], a[ii])
-        d4 = _orient(a[jj], b[jj], b[ii])
-        cross = (d1 * d2 <= eps * eps) & (d3 * d4 <= eps * eps)
-        # collinear but disjoint segments pass the sign test; the boxes excluded most, check the rest
-        collinear = (np.abs(d1) <= eps) & (np.abs(d2) <= eps)
-        if np.any(collinear):
-            cross &= ~collinear | _collinear_overlap(a[ii], b[ii], a[jj], b[jj])
-        found.extend(zip(ii[cross].tolist(), jj[cross].tolist(), strict=True))
-    return found
+    i, j = candidate_pairs(np.minimum(a, b), np.maximum(a, b), 1e-12 * scale)
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    far = (j - i > 1) & ~((i == 0) & (j == n - 1))
+    ii, jj = i[far], j[far]
+    d1 = _orient(a[ii], b[ii], a[jj])
+    d2 = _orient(a[ii], b[ii], b[jj])
+    d3 = _orient(a[jj], b[jj], a[ii])
+    d4 = _orient(a[jj], b[jj], b[ii])
+    cross = (d1 * d2 <= eps * eps) & (d3 * d4 <= eps * eps)
+    # collinear but disjoint segments pass the sign test; the boxes excluded most, check the rest
+    collinear = (np.abs(d1) <= eps) & (np.abs(d2) <= eps)
+    if np.any(collinear):
+        cross &= ~collinear | _collinear_overlap(a[ii], b[ii], a[jj], b[jj])
+    order = np.lexsort((jj[cross], ii[cross]))
+    return list(zip(ii[cross][order].tolist(), jj[cross][order].tolist(), strict=True))
 
 
 def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
