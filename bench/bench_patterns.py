@@ -62,7 +62,7 @@ def bench_file(label: str, dxf: Path, seam_file: Path | None, spacing: float, re
         "import_s": t_import,
         "regularise_s": t_reg,
         "mesh_s": t_mesh,
-        "min_angle_deg": min(q.min_angle_deg for q in quality),
+        "min_angle_deg": min(q.min_angle_deg for q in quality if q.min_angle_deg is not None),
         "sharp_corner_triangles": sum(q.sharp_corner_triangles for q in quality),
         "below_bound_triangles": sum(q.below_bound_triangles for q in quality),
         "boundary_preserved": all(q.boundary_preserved for q in quality),

@@ -138,3 +138,9 @@ def test_property_random_star_polygons(n, aspect, scale, seed):
     assert q.boundary_preserved
     assert q.area_relative_error < 1e-9
     assert (triangle_areas(mesh.vertices, mesh.triangles) > 0).all()
+
+
+def test_min_angle_is_none_when_every_triangle_touches_a_sharp_corner():
+    sliver = Piece("s", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.1]]))
+    q = mesh_quality(mesh_piece(sliver), sliver, 28)
+    assert q.min_angle_deg is None and q.sharp_corner_triangles >= 1

@@ -371,6 +371,15 @@ def seam_check_command(
         sys.exit(1)  # typer.Exit would be swallowed by efabric.cli.main's standalone_mode=False
 
 
+def _mesh_line(r: dict) -> str:
+    angle = "-" if r["min_angle_deg"] is None else f"{r['min_angle_deg']:.2f}"
+    return (
+        f"{r['name']}: {r['nodes']} nodes, {r['triangles']} triangles, min angle {angle} deg, "
+        f"{r['sharp_corner_triangles']} at sharp corners, {r['below_bound_triangles']} others below bound, "
+        f"boundary {'kept' if r['boundary_preserved'] else 'CHANGED'}"
+    )
+
+
 def mesh_command(
     directory: Path = DIR_ARG,
     min_angle: float = typer.Option(28.0, help="Smallest triangle angle, deg (Triangle's -q; at most 34)."),
@@ -407,13 +416,7 @@ def mesh_command(
         project.config = project.config.model_copy(update={"mesh": settings})
 
     _edit(directory, change)
-    lines = [
-        f"{r['name']}: {r['nodes']} nodes, {r['triangles']} triangles, "
-        f"min angle {r['min_angle_deg']:.2f} deg, {r['sharp_corner_triangles']} at sharp corners, "
-        f"boundary {'kept' if r['boundary_preserved'] else 'CHANGED'}"
-        for r in rows
-    ]
-    _emit(as_json, {"pieces": rows}, lines)
+    _emit(as_json, {"pieces": rows}, [_mesh_line(r) for r in rows])
 
 
 def register(app: typer.Typer) -> None:

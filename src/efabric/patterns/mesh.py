@@ -163,7 +163,7 @@ class MeshQuality:
     cannot split boundary segments near a sharp corner), whether input vertices are bit-for-bit
     unchanged, and the relative area error."""
 
-    min_angle_deg: float
+    min_angle_deg: float | None  # None when every triangle touches a sharp corner
     sharp_corner_triangles: int
     below_bound_triangles: int
     boundary_preserved: bool
@@ -184,7 +184,7 @@ def mesh_quality(mesh: PieceMesh, piece: Piece, min_angle: float) -> MeshQuality
     preserved = bool(np.array_equal(mesh.vertices[input_nodes], expected))
     area = float(triangle_areas(mesh.vertices, mesh.triangles).sum())
     return MeshQuality(
-        min_angle_deg=float(rest.min()) if rest.size else float("nan"),
+        min_angle_deg=float(rest.min()) if rest.size else None,
         sharp_corner_triangles=int(at_sharp.sum()),
         below_bound_triangles=int((rest < min_angle).sum()),
         boundary_preserved=preserved,
