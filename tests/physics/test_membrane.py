@@ -135,6 +135,33 @@ def test_projected_jacobian_is_positive_semidefinite_under_compression():
     assert np.linalg.eigvalsh(proj).min() >= -1e-10 * np.abs(proj).max()
 
 
+def test_closed_form_psd_projection_equals_eigenvalue_clamping():
+    from efabric.physics.forces.membrane import _clamp_psd
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        h = np.zeros((3, 3))
+        h[:2, :2] = rng.normal(size=(2, 2))
+        h[:2, :2] += h[:2, :2].T
+        h[2, 2] = rng.normal()
+        w, v = np.linalg.eigh(h)
+        expected = (v * np.maximum(w, 0.0)) @ v.T
+        _clamp_psd(h)
+        assert np.allclose(h, expected, atol=1e-12)
+
+
+def test_projected_jacobian_of_a_curve_law_is_positive_semidefinite():
+    soft = PiecewiseLinearCurve((-0.1, 0.0, 0.1), (-1.0, 0.0, 100.0))  # fabric: soft in compression
+    mat = _material(curve_warp=soft, curve_weft=soft, stretch_warp=1000.0, stretch_weft=1000.0,
+                    poisson_warp_weft=0.45)
+    model, x0 = _sheet(mat, nx=2, ny=2)
+    x = x0 * np.array([0.95, 0.97, 1.0])
+    exact = -MembraneForce(model).evaluate(x, 0 * x, 0.0, jacobian=True).dfdx.toarray()
+    proj = -MembraneForce(model, projected=True).evaluate(x, 0 * x, 0.0, jacobian=True).dfdx.toarray()
+    assert np.linalg.eigvalsh(exact).min() < -1e-3 * np.abs(exact).max()
+    assert np.linalg.eigvalsh(proj).min() >= -1e-10 * np.abs(proj).max()
+
+
 def _rotation(rng):
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     return q * np.sign(np.linalg.det(q))

@@ -122,11 +122,26 @@ def _matvec(a, x, out, transpose):
 
 
 @njit(cache=True)
-def _psd(h):
-    """Nearest positive semi-definite matrix (eigenvalues clamped at zero)."""
-    w, v = np.linalg.eigh(h)
-    w = np.maximum(w, 0.0)
-    return (v * w) @ v.T
+def _clamp_psd(h):
+    """Clamp negative eigenvalues of a curve-law Hessian to zero, in place.
+
+    Its (E11, E22) block is 2x2 and gamma is uncoupled, so the projection is closed-form:
+    with eigenvalues l- < 0 <= l+, the PSD part is l+ (h - l- I) / (l+ - l-).
+    """
+    h[2, 2] = max(h[2, 2], 0.0)
+    a, b, c = h[0, 0], h[0, 1], h[1, 1]
+    mid = 0.5 * (a + c)
+    rad = np.sqrt(0.25 * (a - c) ** 2 + b * b)
+    lo, hi = mid - rad, mid + rad
+    if lo >= 0.0:
+        return
+    if hi <= 0.0:
+        h[0, 0] = h[0, 1] = h[1, 0] = h[1, 1] = 0.0
+        return
+    f = hi / (hi - lo)
+    h[0, 0] = f * (a - lo)
+    h[1, 1] = f * (c - lo)
+    h[0, 1] = h[1, 0] = f * b
 
 
 @njit(cache=True)
@@ -147,6 +162,7 @@ def membrane_elements(x, tris, l2, rinv, area, tri_mat, q, delta, moduli, curved
     tens = np.zeros(3)
     h = np.zeros((3, 3))
     g = np.zeros((3, 3))
+    hd = np.zeros((9, 9))
     for t in range(m):
         for k in range(3):
             for c in range(3):
@@ -163,7 +179,8 @@ def membrane_elements(x, tris, l2, rinv, area, tri_mat, q, delta, moduli, curved
         if not want_hessian:
             continue
         if project:
-            h[:] = _psd(h)
+            if curved[tri_mat[t]]:  # the linear law's Q is positive definite already
+                _clamp_psd(h)
             for k in range(3):
                 tens[k] = max(tens[k], 0.0)
         for k in range(3):  # g = R^-T h R^-1: the constitutive tangent in edge-strain space
@@ -173,19 +190,24 @@ def membrane_elements(x, tris, l2, rinv, area, tri_mat, q, delta, moduli, curved
                     for b in range(3):
                         acc += rinv[t, a, k] * h[a, b] * rinv[t, b, j]
                 g[k, j] = acc
-        for k in range(3):
+        for k in range(3):  # edge-space tangent: M_kj d_k d_j^T + delta_kj t_k I
             for j in range(3):
                 mkj = area[t] * g[k, j] / (l2[t, k] * l2[t, j])
                 for a in range(3):
                     for b in range(3):
-                        val = mkj * d[k, a] * d[j, b]
-                        if k == j and a == b:
-                            val += tens[k]
-                        # Scatter edge block (k, j) to vertex blocks through the edge incidences.
-                        hess[t, 3 * eb[k] + a, 3 * eb[j] + b] += val
-                        hess[t, 3 * eb[k] + a, 3 * ea[j] + b] -= val
-                        hess[t, 3 * ea[k] + a, 3 * eb[j] + b] -= val
-                        hess[t, 3 * ea[k] + a, 3 * ea[j] + b] += val
+                        hd[3 * k + a, 3 * j + b] = mkj * d[k, a] * d[j, b]
+            for a in range(3):
+                hd[3 * k + a, 3 * k + a] += tens[k]
+        # Vertex p ends edge p - 1 and starts edge p (edges (0,1), (1,2), (2,0)).
+        for u in range(3):
+            um = (u + 2) % 3
+            for w2 in range(3):
+                wm = (w2 + 2) % 3
+                for a in range(3):
+                    for b in range(3):
+                        hess[t, 3 * u + a, 3 * w2 + b] = (
+                            hd[3 * um + a, 3 * wm + b] - hd[3 * um + a, 3 * w2 + b]
+                            - hd[3 * u + a, 3 * wm + b] + hd[3 * u + a, 3 * w2 + b])
     return energy, grad, hess
 
 
