@@ -124,3 +124,13 @@ def test_random_pieces_round_trip(tmp_path, outline, grain):
     piece = Piece("p", outline, grain=(math.cos(grain), math.sin(grain)), corners=(0, len(outline) - 1))
     back = read_dxf(write_aama_dxf(Pattern([piece]), tmp_path / "r.dxf")).pieces[0]
     assert_same_piece(piece, back)
+
+
+def test_any_piece_name_survives(tmp_path):
+    # DXF forbids <>/\":;?*|=` in block names and compares them ignoring case; the names live in the texts
+    names = ["a/b", "*x", "x<y", "front left", "ünï", "a:b", "a_b", "A/B", 'q"\\r']
+    tri = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]])
+    pattern = Pattern([Piece(n, tri * (k + 1)) for k, n in enumerate(names)])
+    back = read_dxf(write_aama_dxf(pattern, tmp_path / "names.dxf"))
+    assert back.names() == names
+    assert [p.area for p in back.pieces] == pytest.approx([p.area for p in pattern.pieces], rel=1e-12)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,15 +31,24 @@ def _grain_line(piece: Piece) -> np.ndarray:
     return np.array([c - half * g, c + half * g])
 
 
-def _block_name(piece: Piece) -> str:
-    return f"{piece.name}_{piece.size}" if piece.size else piece.name
+def block_names(pattern: Pattern) -> list[str]:
+    """`<name>_<size>` per piece, with characters DXF forbids in table names (and a leading `*`,
+    which marks anonymous blocks) replaced by `_`, made unique ignoring case as DXF tables do.
+    The reader takes piece names from the `Piece Name:` text, so nothing is lost."""
+    names: list[str] = []
+    for piece in pattern.pieces:
+        base = f"{piece.name}_{piece.size}" if piece.size else piece.name
+        base = re.sub(r'[<>/\\":;?*|=`]', "_", base)
+        name, k = base, 1
+        while name.lower() in {n.lower() for n in names}:
+            k += 1
+            name = f"{base}~{k}"
+        names.append(name)
+    return names
 
 
-def _add_piece(doc, piece: Piece, path: Path) -> None:
-    try:
-        block = doc.blocks.new(name=_block_name(piece))
-    except Exception as exc:  # ezdxf refuses some names
-        raise PatternError(f"cannot be a DXF block name ({exc})", path=path, item=piece.name) from None
+def _add_piece(doc, piece: Piece, block_name: str) -> None:
+    block = doc.blocks.new(name=block_name)
     xy = [tuple(p) for p in piece.outline * MM]
     block.add_polyline2d(xy, close=True, dxfattribs={"layer": "1"})
     for i in piece.corners:
@@ -127,6 +137,6 @@ def _fill(doc, pattern: Pattern, path: Path, style: str | None) -> None:
     ]
     for k, t in enumerate(style_texts):
         msp.add_text(t, dxfattribs={"layer": "1", "height": 5.0, "insert": (0.0, -10.0 * k)})
-    for piece in pattern.pieces:
-        _add_piece(doc, piece, path)
-        msp.add_blockref(_block_name(piece), (0.0, 0.0), dxfattribs={"layer": "1"})
+    for piece, name in zip(pattern.pieces, block_names(pattern), strict=True):
+        _add_piece(doc, piece, name)
+        msp.add_blockref(name, (0.0, 0.0), dxfattribs={"layer": "1"})
