@@ -96,6 +96,11 @@ def test_belt_points_and_grain_are_carried():
     assert list(mesh.belt) == [3, 7] and mesh.grain == (1.0, 0.0)
     assert list(np.flatnonzero(mesh.vertex_markers() == 3)) == [3, 7]
     assert (mesh.vertex_markers()[30:] == 0).all()
+    segs, marks = mesh.segments()
+    assert segs[marks == 3].tolist() == [] and set(marks.tolist()) == {1}
+    chain = mesh_piece(piece.with_(belt_points=(3, 4, 5)), max_area=0.001)
+    segs, marks = chain.segments()
+    assert segs[marks == 3].tolist() == [[3, 4], [4, 5]]
 
 
 @pytest.mark.parametrize(

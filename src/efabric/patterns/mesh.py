@@ -36,11 +36,14 @@ class PieceMesh:
     belt: np.ndarray
 
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
-        """Boundary segments (s, 2) node pairs around outline then holes, and their markers."""
+        """Boundary segments (s, 2) node pairs around outline then holes, and their markers:
+        1 outline, 2 hole, 3 an outline edge between two belt/sleeve points."""
         loops = [(self.boundary, OUTLINE_MARKER)] + [(h, HOLE_MARKER) for h in self.holes]
-        segs = [np.column_stack([loop, np.roll(loop, -1)]) for loop, _ in loops]
-        marks = [np.full(len(loop), m) for loop, m in loops]
-        return np.concatenate(segs).astype(int), np.concatenate(marks).astype(int)
+        segs = np.concatenate([np.column_stack([loop, np.roll(loop, -1)]) for loop, _ in loops]).astype(int)
+        marks = np.concatenate([np.full(len(loop), m) for loop, m in loops]).astype(int)
+        belt = np.isin(segs, self.belt).all(axis=1) & (marks == OUTLINE_MARKER)
+        marks[belt] = BELT_MARKER
+        return segs, marks
 
     def vertex_markers(self) -> np.ndarray:
         """0 interior, 1 outline, 2 hole boundary, 3 belt/sleeve point."""
