@@ -41,7 +41,7 @@ positive = st.floats(1e-6, 1e4, allow_nan=False)
        nu=st.floats(0.0, 0.45), points=st.lists(st.floats(-1e3, 1e3), min_size=2, max_size=6))
 def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
     data = {**values, "poisson_warp_weft": nu, "name": "x", "source": "s",
-            "curve_weft": {"strain": [0.01 * i for i in range(len(points))], "stress": points}}
+            "curve_weft": {"strain": [0.01 * i for i in range(len(points) + 1)], "stress": [0.0, *points]}}
     values["stretch_weft"] = min(values["stretch_weft"], values["stretch_warp"])  # keep nu12 nu21 < 1
     data["stretch_weft"] = values["stretch_weft"]
     path = tmp_path_factory.mktemp("m") / "x.toml"
@@ -49,7 +49,7 @@ def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
     m = load_material(path)
     for key, value in values.items():
         assert getattr(m, key) == value
-    assert m.curve_weft.y == tuple(points) and m.curve_warp is None
+    assert m.curve_weft.y == (0.0, *points) and m.curve_warp is None
 
 
 @pytest.mark.parametrize(("change", "item"), [
@@ -59,6 +59,7 @@ def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
     ({"curve_warp": {"strain": [0, 0.1], "force": [0, 1]}}, "curve_warp"),
     ({"curve_warp": {"strain": [0.1, 0.0], "stress": [0, 1]}}, "curve_warp"),
     ({"moment_bias": {"curvature": [0, 1], "moment": ["a", 1]}}, "moment_bias"),
+    ({"curve_shear": {"strain": [-0.1, 0.1], "stress": [0.0, 1.0]}}, "curve_shear"),
 ])
 def test_bad_fields_are_named(tmp_path, change, item):
     path = tmp_path / "bad.toml"

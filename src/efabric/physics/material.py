@@ -175,9 +175,13 @@ def _curve(table, key: str, path: str) -> PiecewiseLinearCurve:
             raise MaterialError(f"{k} must be an array of numbers", path=path, item=key)
         arrays.append(tuple(float(v) for v in values))
     try:
-        return PiecewiseLinearCurve(*arrays)
+        curve = PiecewiseLinearCurve(*arrays)
     except MaterialError as err:
         raise MaterialError(err.problem, path=path, item=key) from None
+    if abs(float(curve.value(0.0))) > 1e-9 * max(abs(v) for v in curve.y):
+        raise MaterialError("the curve must pass through (0, 0): an unloaded fabric carries no stress",
+                            path=path, item=key)
+    return curve
 
 
 def material_from_dict(data: dict, path: str = "<material>", default_name: str = "material") -> Material:
