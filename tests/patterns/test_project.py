@@ -189,3 +189,12 @@ def test_stale_mesh_and_duplicate_names_are_refused(tmp_path):
     (tmp_path / "h" / PROJECT_FILE).write_text(text.replace('name = "back"', 'name = "Front panel"'))
     with pytest.raises(ConfigError, match="two pieces have this name"):
         load_project(tmp_path / "h")
+
+
+@settings(max_examples=100, deadline=None)
+@given(text=st.text(alphabet="[]=\"' \nabcdefmnoprstuv_.0123456789-", max_size=120))
+def test_property_reader_fails_only_with_config_errors(text):
+    try:
+        parse_project(text)
+    except ConfigError:
+        pass
