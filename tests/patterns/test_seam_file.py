@@ -75,3 +75,12 @@ def test_writer_refuses_names_that_would_break_a_line():
     data = SeamFile([Seam(BoundaryRange("a\nb", 0, 1), BoundaryRange("c", 0, 1), "s")])
     with pytest.raises(FormatError, match="line break"):
         format_seam_file(data)
+
+
+@settings(max_examples=150, deadline=None)
+@given(text=st.text(alphabet="seamblt '\"\\#+-0123456789\n", max_size=80))
+def test_property_reader_fails_only_with_format_errors(text):
+    try:
+        parse_seam_file(text)
+    except FormatError:
+        pass
