@@ -18,6 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from efabric.errors import PatternError
 from efabric.patterns.pieces import Pattern, Piece, polygon_area
+from efabric.patterns.polyline import bezier, resample
 from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.validate import check_outline
 
@@ -113,7 +114,6 @@ def _arc(
 
 def edge_curve(start: np.ndarray, end: np.ndarray, curvature, absolute: bool, where: str, path) -> np.ndarray:
     """Dense points of one edge from start to end (both included), panel units."""
-    t = np.linspace(0.0, 1.0, DENSE + 1)[:, None]
     if curvature is None:
         return np.array([start, end])
     if isinstance(curvature, dict):
@@ -123,17 +123,10 @@ def edge_curve(start: np.ndarray, end: np.ndarray, curvature, absolute: bool, wh
     try:
         if kind == "circle":
             radius, large, right = params
-            return _arc(start, end, float(radius), bool(large), bool(right), t[:, 0])
+            return _arc(start, end, float(radius), bool(large), bool(right), np.linspace(0.0, 1.0, DENSE + 1))
         ctrl = [np.asarray(p, dtype=float) if absolute else _relative(start, end, p) for p in params]
-        if kind == "quadratic" and len(ctrl) == 1:
-            return (1 - t) ** 2 * start + 2 * (1 - t) * t * ctrl[0] + t**2 * end
-        if kind == "cubic" and len(ctrl) == 2:
-            return (
-                (1 - t) ** 3 * start
-                + 3 * (1 - t) ** 2 * t * ctrl[0]
-                + 3 * (1 - t) * t**2 * ctrl[1]
-                + t**3 * end
-            )
+        if (kind, len(ctrl)) in (("quadratic", 1), ("cubic", 2)):
+            return bezier(np.array([start, *ctrl, end]), DENSE + 1)
     except (TypeError, ValueError, IndexError):
         pass
     raise PatternError(f"unsupported curvature {curvature!r}", path=path, item=where)
@@ -153,15 +146,6 @@ def segments_needed(dense: np.ndarray, tol: float) -> int:
     if kappa == 0.0:
         return 1
     return max(1, math.ceil(length / math.sqrt(8.0 * tol / kappa)))
-
-
-def resample(dense: np.ndarray, n: int) -> np.ndarray:
-    """n + 1 points at equal arc length along a polyline, end points exact."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
-    u = np.linspace(0.0, s[-1], n + 1)
-    out = np.column_stack([np.interp(u, s, dense[:, 0]), np.interp(u, s, dense[:, 1])])
-    out[0], out[-1] = dense[0], dense[-1]
-    return out
 
 
 def _load(path: Path) -> dict:

@@ -16,6 +16,7 @@ from scipy.interpolate import PchipInterpolator
 
 from efabric.errors import PatternError
 from efabric.patterns.pieces import Pattern, Piece
+from efabric.patterns.polyline import arc_lengths, bezier, resample
 from efabric.patterns.seams import BoundaryRange, Seam
 
 
@@ -65,17 +66,12 @@ def _line(a, b, spacing: float) -> np.ndarray:
 
 
 def _resample(dense: np.ndarray, spacing: float) -> np.ndarray:
-    """Equal-arc-length points along a dense polyline, ends kept."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(dense, axis=0).T))])
-    u = np.linspace(0.0, s[-1], _n(s[-1], spacing) + 1)
-    return np.column_stack([np.interp(u, s, dense[:, 0]), np.interp(u, s, dense[:, 1])])
+    """Equal-arc-length points along a dense polyline at about `spacing`, ends kept."""
+    return resample(dense, _n(float(arc_lengths(dense)[-1]), spacing))
 
 
 def _bezier(p0, p1, p2, p3, spacing: float) -> np.ndarray:
-    t = np.linspace(0.0, 1.0, 400)[:, None]
-    p0, p1, p2, p3 = (np.asarray(p, float) for p in (p0, p1, p2, p3))
-    dense = (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
-    return _resample(dense, spacing)
+    return _resample(bezier(np.array([p0, p1, p2, p3], dtype=float), 400), spacing)
 
 
 def _loop(parts: list[np.ndarray]) -> tuple[np.ndarray, list[int]]:
