@@ -148,3 +148,45 @@ def bending_length_cmd(
     if plot:
         result.plot(plot)
     _emit(result.figures(), as_json)
+
+
+@lab_app.command("pure-bending")
+def pure_bending_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    angle: float = typer.Option(0.0, "--angle", help="Bending direction from the warp, degrees."),
+    nonlinear: bool = typer.Option(False, help="Use the fabric's measured nonlinear bending law."),
+    plot: str = typer.Option("", "--plot", help="Write the M(kappa) PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """KES-FB2 pure bending to +-2.5 1/cm: B (slope over 0.5-1.5 1/cm) and the M(kappa) curve."""
+    from efabric.lab.pure_bending import pure_bending_test
+
+    result = pure_bending_test(_material(material, nonlinear), angle)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)
+
+
+@lab_app.command("cantilever")
+def cantilever_cmd(
+    lam: float = typer.Option(..., "--lambda", help="Load parameter lambda = P L^2/EI (0 to 12)."),
+    elements: int = typer.Option(16, "--elements", help="Elements along the strip."),
+    plot: str = typer.Option("", "--plot", help="Write the deflected strip and the elastica to this PNG."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """Eischen tip-loaded cantilever (L = 1, EA = 2 sqrt3 e-3, EI = 2 sqrt3 e-9): tip dx/L, dy/L, elastica."""
+    import os
+
+    from efabric.errors import ConfigError
+    from efabric.lab.cantilever import plot_cantilever, tip_loaded_cantilever
+
+    if not 0 <= lam <= 20:
+        raise ConfigError(f"must lie in [0, 20], got {lam}", item="--lambda")
+    if not 1 <= elements <= 512:
+        raise ConfigError(f"must lie in [1, 512], got {elements}", item="--elements")
+    if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
+        raise ConfigError("the folder for the plot does not exist", path=plot, item="--plot")
+    result = tip_loaded_cantilever(lam, elements)
+    if plot:
+        plot_cantilever([result], plot)
+    _emit(result.as_dict(), as_json)
