@@ -295,3 +295,19 @@ def test_block_references_are_expanded(tmp_path):
     piece = read_dxf(_save(doc, tmp_path)).pieces[0]
     assert piece.area == pytest.approx(0.2 * 0.1, rel=1e-12)
     assert piece.outline[:, 0].min() == pytest.approx(0.9) and piece.outline[:, 1].max() == pytest.approx(0.2)
+
+
+def test_open_marks_inside_a_piece_become_internal_lines(tmp_path):
+    # a grain arrow and a two-line dart drawn inside a piece are marks, not open boundaries
+    doc = _doc()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (300, 0), (300, 400), (0, 400)], close=True)
+    msp.add_line((150, 100), (150, 300))  # grain line
+    msp.add_line((100, 400 - 1), (120, 300))  # dart leg, drawn from the tip's far end
+    msp.add_line((140, 399), (120, 300))
+    pattern = read_dxf(_save(doc, tmp_path, "marks.dxf"))
+    (piece,) = pattern.pieces
+    assert piece.area == pytest.approx(0.12)
+    lines = sorted(piece.internal_lines, key=len)
+    assert [len(line) for line in lines] == [2, 3]  # the two dart legs are chained at the tip
+    assert np.allclose(lines[1][1], [0.12, 0.3])

@@ -112,39 +112,66 @@ def dedupe(points: np.ndarray, tol: float = 0.0) -> np.ndarray:
     return points[np.concatenate([[True], step > tol])]
 
 
-def chain_loops(
-    curves: list[Curve], tol: float, path: str | Path, item: str | None = None
-) -> list[np.ndarray]:
-    """Closed loops from closed curves plus open curves joined end to end (gaps up to `tol` m).
+@dataclass(frozen=True)
+class OpenChain:
+    """Curves joined end to end that do not close, and the error that reports them as a boundary."""
 
-    Open curves are joined greedily at the nearest free end; a chain that cannot close raises
-    PatternError naming the entity where it stops and the gap.
+    points: np.ndarray
+    error: PatternError
+
+
+def chain_curves(
+    curves: list[Curve], tol: float, path: str | Path, item: str | None = None
+) -> tuple[list[np.ndarray], list[OpenChain]]:
+    """Closed loops from closed curves plus open curves joined end to end (gaps up to `tol` m), and
+    the chains that stay open.
+
+    Open curves are joined greedily at the nearest free end, first at the chain's tail, then at its
+    head; an open chain's error names the entity where it stops and the gap.
     """
     loops = [c.points for c in curves if c.closed and len(c.points) >= 3]
     loose = [c for c in curves if not (c.closed and len(c.points) >= 3)]
+    chains: list[OpenChain] = []
     while loose:
         first = loose.pop(0)
         chain, last_label = [first.points], first.label
         while True:
             head, tail = chain[0][0], chain[-1][-1]
             if _same(head, tail, tol) and sum(len(c) for c in chain) - len(chain) + 1 > 3:
-                break  # closed, with at least three distinct points
+                pts = np.concatenate([chain[0]] + [c[1:] for c in chain[1:]])
+                loops.append(dedupe(pts[:-1], 0.0))  # closed, with at least three distinct points
+                break
             k, flip, gap = _nearest_end(loose, tail)
-            if gap > tol:
-                close_gap = float(np.hypot(*(head - tail)))
-                gap = min(gap, close_gap)
-                where = f"{tail[0]:.6g}, {tail[1]:.6g} m"
-                raise PatternError(
-                    f"boundary does not close: gap of {gap * 1e3:.4g} mm at ({where}) after {last_label}"
-                    f" (tolerance {tol * 1e3:.4g} mm)",
-                    path=path,
-                    item=item or last_label,
-                )
-            nxt = loose.pop(k)
-            chain.append(nxt.points[::-1] if flip else nxt.points)
-            last_label = nxt.label
-        pts = np.concatenate([chain[0]] + [c[1:] for c in chain[1:]])
-        loops.append(dedupe(pts[:-1], 0.0))
+            if gap <= tol:
+                nxt = loose.pop(k)
+                chain.append(nxt.points[::-1] if flip else nxt.points)
+                last_label = nxt.label
+                continue
+            k, flip, head_gap = _nearest_end(loose, head)
+            if head_gap <= tol:  # a curve ending (flip) or starting at the head goes in front
+                nxt = loose.pop(k)
+                chain.insert(0, nxt.points if flip else nxt.points[::-1])
+                continue
+            gap = min(gap, head_gap, float(np.hypot(*(head - tail))))
+            where = f"{tail[0]:.6g}, {tail[1]:.6g} m"
+            error = PatternError(
+                f"boundary does not close: gap of {gap * 1e3:.4g} mm at ({where}) after {last_label}"
+                f" (tolerance {tol * 1e3:.4g} mm)",
+                path=path,
+                item=item or last_label,
+            )
+            chains.append(OpenChain(np.concatenate([chain[0]] + [c[1:] for c in chain[1:]]), error))
+            break
+    return loops, chains
+
+
+def chain_loops(
+    curves: list[Curve], tol: float, path: str | Path, item: str | None = None
+) -> list[np.ndarray]:
+    """`chain_curves` for curves that must all close: an open chain raises its PatternError."""
+    loops, chains = chain_curves(curves, tol, path, item)
+    if chains:
+        raise chains[0].error
     return loops
 
 

@@ -12,7 +12,8 @@ from efabric.patterns.dxf_common import (
     CURVE_TYPES,
     INSUNITS,
     Curve,
-    chain_loops,
+    OpenChain,
+    chain_curves,
     clean_loop,
     counter_clockwise,
     flatten,
@@ -77,9 +78,10 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
         raise PatternError(
             "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
         )
-    loops = chain_loops(curves, chord_tolerance, path)
+    loops, chains = chain_curves(curves, chord_tolerance, path)
     stem = Path(path).stem
     groups = nest(loops)
+    marks = host_open_chains(groups, chains)
     pattern = Pattern(source=str(path), units=unit)
     for k, (outline, holes) in enumerate(groups):
         name = stem if len(groups) == 1 else f"{stem}_{k + 1}"
@@ -87,5 +89,34 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
         check_outline(name, outline, path)
         for h in holes:
             check_outline(f"{name} hole", h, path)
-        pattern.add(Piece(name=name, outline=outline, holes=tuple(counter_clockwise(h) for h in holes)))
+        pattern.add(
+            Piece(
+                name=name,
+                outline=outline,
+                holes=tuple(counter_clockwise(h) for h in holes),
+                internal_lines=tuple(marks[k]),
+            )
+        )
     return pattern
+
+
+def host_open_chains(
+    groups: list[tuple[np.ndarray, list[np.ndarray]]], chains: list[OpenChain]
+) -> list[list]:
+    """Per piece, the open chains lying wholly inside it (drawn marks: grain arrows, darts, labels'
+    underlines); a chain inside no piece is an open boundary and raises its error."""
+    marks: list[list] = [[] for _ in groups]
+    for chain in chains:
+        host = next(
+            (
+                k
+                for k, (outline, holes) in enumerate(groups)
+                if all(point_in_polygon(q, outline) for q in chain.points)
+                and not any(point_in_polygon(q, h) for h in holes for q in chain.points)
+            ),
+            None,
+        )
+        if host is None:
+            raise chain.error
+        marks[host].append(chain.points)
+    return marks
