@@ -17,9 +17,9 @@ import numpy as np
 from efabric.errors import ConfigError
 from efabric.lab.conversions import si_bending_to_kes
 from efabric.lab.rig import boundary_edges_on, equilibrium, fixed_constraints, lift
+from efabric.lab.specimens import strip_mesh
 from efabric.physics.forces.bending import BendingForce, mirror_points
 from efabric.physics.forces.membrane import MembraneForce
-from efabric.lab.specimens import strip_mesh
 from efabric.physics.material import Material
 from efabric.physics.model import build_cloth_model
 
@@ -101,12 +101,14 @@ def pure_bending_test(material: Material, angle_deg: float = 0.0, *, nx: int = 1
     def energy(kappa: float) -> float:
         bending = BendingForce(model, clamped_edges=edges, clamp_points=arc(flat_ghosts, kappa))
         terms = [membrane, bending]
-        x = equilibrium(model, terms, arc(p2, kappa), constraints, what=f"pure bending, kappa {kappa:.1f} 1/m")
+        x = equilibrium(model, terms, arc(p2, kappa), constraints,
+                        what=f"pure bending, kappa {kappa:.1f} 1/m")
         v = np.zeros_like(x)
         return sum(t.evaluate(x, v, 0.0).energy for t in terms)
 
-    kappas = np.concatenate([-np.linspace(KAPPA_MAX, 0.0, steps + 1)[:-1], np.linspace(0.0, KAPPA_MAX, steps + 1)]) \
-        if curvatures is None else np.sort(np.asarray(curvatures, dtype=float))
+    sweep = np.linspace(0.0, KAPPA_MAX, steps + 1)
+    kappas = np.concatenate([-sweep[:0:-1], sweep]) if curvatures is None \
+        else np.sort(np.asarray(curvatures, dtype=float))
     lo, hi = SLOPE_RANGE
     ranges = [(sign * kappas >= lo - 1e-9) & (sign * kappas <= hi + 1e-9) for sign in (1.0, -1.0)]
     ranges = [sel for sel in ranges if np.count_nonzero(sel) >= 2]
