@@ -190,3 +190,14 @@ def cantilever_cmd(
     if plot:
         plot_cantilever([result], plot)
     _emit(result.as_dict(), as_json)
+
+
+@lab_app.command("fast")
+def fast_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """FAST-3 extension meter: E5, E20, E100 warp/weft, bias EB5, G = 123/EB5, formability."""
+    from efabric.lab.fast import fast_test
+
+    _emit(fast_test(_material(material)).figures(), as_json)
