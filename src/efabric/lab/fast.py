@@ -56,8 +56,8 @@ def extension(material: Material, angle_deg: float, line_loads: np.ndarray, *, n
     for t in line_loads:
         f = np.zeros((len(pulled), 3))
         f[:, 0] = end_loads(p2, pulled, t)
-        x = equilibrium(model, terms, x, c, loads=[PointLoads(pulled, f)], load_steps=2, force_scale=t * WIDTH,
-                        what=f"FAST-3 extension at {t:.3g} N/m, {angle_deg:g} deg")
+        x = equilibrium(model, terms, x, c, loads=[PointLoads(pulled, f)], load_steps=2,
+                        force_scale=t * WIDTH, what=f"FAST-3 extension at {t:.3g} N/m, {angle_deg:g} deg")
         strains.append((x[pulled, 0].mean() - GAUGE) / GAUGE)
     return np.array(strains)
 
