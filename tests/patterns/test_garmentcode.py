@@ -232,3 +232,26 @@ def test_malformed_fields_raise_pattern_error_only(tmp_path, value, where):
         read_garmentcode(spec_file(tmp_path, {"p": panel}))
     except PatternError as exc:
         assert "spec.json" in str(exc)
+
+
+def test_placements_put_panels_around_the_body(real_data):
+    # GarmentCode's mean body (metres, y up, facing +z): fronts in front of it, backs behind it,
+    # torso panels at chest height, every panel centre within the body's height (sleeves and hoods
+    # hang beside the arms and head)
+    gc = real_data / "garmentcode"
+    with open(gc / "mean_all.obj") as fh:
+        body = np.array([line.split()[1:4] for line in fh if line.startswith("v ")], dtype=float)
+    lo, hi = body.min(axis=0), body.max(axis=0)
+    for name in ("shirt_mean", "hoody_mean", "dress_pencil", "js_mean_all"):
+        spec = load_garmentcode(gc / f"{name}_specification.json")
+        for piece in spec.pattern.pieces:
+            centre = spec.placements[piece.name].to_3d(piece.outline).mean(axis=0)
+            assert lo[1] < centre[1] < hi[1]
+            if "sleeve" in piece.name or "hood" in piece.name:
+                continue  # beside the arms and around the head
+            if "ftorso" in piece.name or piece.name.endswith(("_front", "_f", "_f_r", "_f_l")):
+                assert centre[2] > hi[2], piece.name
+            if "btorso" in piece.name or piece.name.endswith(("_back", "_b", "_b_r", "_b_l")):
+                assert centre[2] < lo[2], piece.name
+            if "torso" in piece.name:
+                assert 0.65 * hi[1] < centre[1] < 0.85 * hi[1], piece.name
