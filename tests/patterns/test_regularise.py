@@ -165,3 +165,17 @@ def test_property_new_points_lie_on_the_old_outline_and_side_ends_are_exact(n, s
     for old, i in mapping.items():
         np.testing.assert_array_equal(new.outline[i], piece.outline[old])
     assert list(mapping) == list(side_breaks(piece.outline, angle))
+
+
+def test_notches_stay_vertices_at_a_vertex_or_inserted_on_an_edge():
+    outline = rectangle(per_side=7)
+    on_vertex = outline[3]
+    on_edge = np.array([0.4, 0.0613])  # on the right side, between two input points
+    piece = Piece("n", outline, notches=np.array([on_vertex, on_edge, [5.0, 5.0]]), corners=(16,))
+    new, mapping = regularise(piece, spacing=0.05)
+    for q in (on_vertex, on_edge):
+        assert np.hypot(*(new.outline - q).T).min() == 0.0
+    # old indices still map to the same points, the far-away notch is ignored
+    assert 3 in mapping and 16 in mapping
+    np.testing.assert_array_equal(new.outline[mapping[16]], outline[16])
+    assert len(new.corners) == 4 + 2

@@ -102,6 +102,45 @@ def resample_loop(
     return np.concatenate(new_points), new_index
 
 
+# A notch within this distance (m) of the outline marks a vertex there.
+NOTCH_TOLERANCE = 1e-4
+
+
+def with_notch_vertices(
+    loop: np.ndarray, notches: np.ndarray, tol: float = NOTCH_TOLERANCE
+) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """The loop with a vertex at every notch within `tol` of it (inserted where the notch lies on an
+    edge), the map old vertex -> new vertex, and the notch vertices' new indices."""
+    p = np.asarray(loop, dtype=float)
+    n = len(p)
+    a, ab = p, np.roll(p, -1, axis=0) - p
+    at_vertex: list[int] = []
+    inserts: list[tuple[int, float]] = []
+    for q in np.asarray(notches, dtype=float).reshape(-1, 2):
+        d = np.hypot(*(p - q).T)
+        if d.min() <= tol:
+            at_vertex.append(int(d.argmin()))
+            continue
+        t = np.clip(
+            np.einsum("ij,ij->i", q - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1
+        )
+        dist = np.hypot(*(a + t[:, None] * ab - q).T)
+        e = int(dist.argmin())
+        if dist[e] <= tol:
+            inserts.append((e, float(t[e])))
+    if not inserts:
+        return p, np.arange(n), sorted(set(at_vertex))
+    inserts = sorted(set(inserts))
+    extra = np.bincount([e for e, _ in inserts], minlength=n)
+    old_to_new = np.concatenate([[0], np.cumsum(extra + 1)[:-1]]).astype(int)
+    rows = []
+    for e in range(n):
+        rows.append(p[e])
+        rows += [p[e] + t * ab[e] for edge, t in inserts if edge == e]
+    inserted = [int(old_to_new[e]) + 1 + k for e in range(n) for k in range(extra[e])]
+    return np.array(rows), old_to_new, sorted(set(old_to_new[at_vertex].tolist()) | set(inserted))
+
+
 def regularise(
     piece: Piece,
     corner_angle: float = 30.0,
@@ -111,7 +150,8 @@ def regularise(
 ) -> tuple[Piece, dict[int, int]]:
     """Regularised copy of `piece` and the map old outline index -> new index of every side end.
 
-    Sides end at turns >= `corner_angle` degrees and at `piece.corners` and `piece.belt_points`.
+    Sides end at turns >= `corner_angle` degrees, at `piece.corners` and `piece.belt_points`, and at
+    notches on the outline (a notch on an edge first becomes a vertex there).
     Each side gets `points_per_side` new points between its ends, or segments close to `spacing` m
     (graded by `grading` next to much shorter sides, see `resample_loop`; None: never graded).
     Holes are regularised the same way. The new piece's corners are all side ends.
@@ -128,9 +168,12 @@ def regularise(
     for i in (*piece.corners, *piece.belt_points):
         if not 0 <= i < n:
             raise PatternError(f"corner or belt point {i} is outside 0..{n - 1}", item=piece.name)
-    breaks = side_breaks(piece.outline, corner_angle, (*piece.corners, *piece.belt_points))
-    outline, new_index = resample_loop(piece.outline, breaks, points_per_side, spacing, grading)
-    mapping = {int(b): int(j) for b, j in zip(breaks, new_index, strict=True)}
+    loop, old_to_loop, notch_nodes = with_notch_vertices(piece.outline, piece.notches)
+    keep = (*old_to_loop[list(piece.corners)], *old_to_loop[list(piece.belt_points)], *notch_nodes)
+    breaks = side_breaks(loop, corner_angle, tuple(int(i) for i in keep))
+    outline, new_index = resample_loop(loop, breaks, points_per_side, spacing, grading)
+    loop_to_new = dict(zip(breaks.tolist(), new_index.tolist(), strict=True))
+    mapping = {old: loop_to_new[int(j)] for old, j in enumerate(old_to_loop) if int(j) in loop_to_new}
     holes = tuple(
         resample_loop(h, side_breaks(h, corner_angle), points_per_side, spacing, grading)[0]
         for h in piece.holes
