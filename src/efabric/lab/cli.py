@@ -201,3 +201,19 @@ def fast_cmd(
     from efabric.lab.fast import fast_test
 
     _emit(fast_test(_material(material)).figures(), as_json)
+
+
+@lab_app.command("shear")
+def shear_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    angle: float = typer.Option(0.0, "--angle", help="Warp angle from the gauge direction, degrees."),
+    plot: str = typer.Option("", "--plot", help="Write the shear curve PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """KES-FB1 shear to 8 deg under 10 gf/cm tension: G (gf/cm/deg) and the curve."""
+    from efabric.lab.shear import shear_test
+
+    result = shear_test(_material(material), angle)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)
