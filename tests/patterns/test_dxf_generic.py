@@ -311,3 +311,18 @@ def test_open_marks_inside_a_piece_become_internal_lines(tmp_path):
     lines = sorted(piece.internal_lines, key=len)
     assert [len(line) for line in lines] == [2, 3]  # the two dart legs are chained at the tip
     assert np.allclose(lines[1][1], [0.12, 0.3])
+
+
+def test_a_single_text_inside_a_piece_names_it(tmp_path):
+    doc = _doc()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (300, 0), (300, 400), (0, 400)], close=True)
+    msp.add_text("SLEEVE  LEFT", dxfattribs={"insert": (100, 200)})
+    msp.add_lwpolyline([(500, 0), (700, 0), (700, 100), (500, 100)], close=True)
+    msp.add_mtext("CUFF", dxfattribs={"insert": (550, 50)})
+    msp.add_lwpolyline([(800, 0), (900, 0), (900, 100), (800, 100)], close=True)
+    msp.add_text("A", dxfattribs={"insert": (820, 50)})
+    msp.add_text("B", dxfattribs={"insert": (850, 50)})  # two labels: no name taken
+    msp.add_text("title block", dxfattribs={"insert": (2000, 2000)})  # outside every piece
+    pattern = read_dxf(_save(doc, tmp_path, "labels.dxf"))
+    assert pattern.names() == ["SLEEVE LEFT", "CUFF", "labels_3"]

@@ -79,12 +79,11 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
             "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
         )
     loops, chains = chain_curves(curves, chord_tolerance, path)
-    stem = Path(path).stem
     groups = nest(loops)
     marks = host_open_chains(groups, chains)
+    names = piece_names(groups, texts(doc.modelspace(), scale), Path(path).stem)
     pattern = Pattern(source=str(path), units=unit)
-    for k, (outline, holes) in enumerate(groups):
-        name = stem if len(groups) == 1 else f"{stem}_{k + 1}"
+    for k, ((outline, holes), name) in enumerate(zip(groups, names, strict=True)):
         outline = counter_clockwise(clean_loop(outline, chord_tolerance / 2)[0])
         check_outline(name, outline, path)
         for h in holes:
@@ -98,6 +97,37 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
             )
         )
     return pattern
+
+
+def texts(layout, scale: float) -> list[tuple[np.ndarray, str]]:
+    """(insertion point in metres, one-line text) of the TEXT and MTEXT entities of a layout."""
+    out = []
+    for e in layout.query("TEXT MTEXT"):
+        text = e.plain_text() if e.dxftype() == "MTEXT" else e.dxf.text
+        line = " ".join(str(text).split())
+        if line:
+            out.append((np.array([e.dxf.insert.x, e.dxf.insert.y]) * scale, line))
+    return out
+
+
+def piece_names(groups, labels: list[tuple[np.ndarray, str]], stem: str) -> list[str]:
+    """A piece is named by the one text placed inside it (not in a hole) when that text is unique;
+    otherwise `<stem>`, or `<stem>_<k>` by decreasing area when there are several pieces."""
+    inside = [
+        [
+            t
+            for q, t in labels
+            if point_in_polygon(q, outline) and not any(point_in_polygon(q, h) for h in holes)
+        ]
+        for outline, holes in groups
+    ]
+    found = [own[0] if len(own) == 1 else None for own in inside]
+    names = []
+    for k, name in enumerate(found):
+        if name is None or found.count(name) > 1:
+            name = stem if len(groups) == 1 else f"{stem}_{k + 1}"
+        names.append(name)
+    return names
 
 
 def host_open_chains(
