@@ -217,3 +217,37 @@ def shear_cmd(
     if plot:
         result.plot(plot)
     _emit(result.figures(), as_json)
+
+
+@lab_app.command("buckling")
+def buckling_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    case: str = typer.Option("clamped-free", help="clamped-free or clamped-clamped."),
+    angle: float = typer.Option(0.0, "--angle", help="Strip direction from the warp, degrees."),
+    length: float = typer.Option(0.05, help="Strip length, m."),
+    plot: str = typer.Option("", "--plot", help="Write the post-buckled shape PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """Compression buckling: critical end load vs Euler, and the post-buckled shape."""
+    from efabric.lab.buckling import compression_buckling
+
+    result = compression_buckling(_material(material), case, angle, length=length)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)
+
+
+@lab_app.command("shear-buckling")
+def shear_buckling_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    angle: float = typer.Option(0.0, "--angle", help="Warp angle from the gauge direction, degrees."),
+    plot: str = typer.Option("", "--plot", help="Write the wrinkle-mode PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """Shear buckling in the KES-FB1 set-up: wrinkling onset angle and the wrinkle pattern."""
+    from efabric.lab.buckling import shear_buckling
+
+    result = shear_buckling(_material(material), angle)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)

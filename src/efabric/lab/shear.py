@@ -21,7 +21,7 @@ from efabric.physics.forces.loads import PointLoads
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
 from efabric.physics.material import Material
-from efabric.physics.model import build_cloth_model
+from efabric.physics.model import ClothModel, build_cloth_model
 
 CLAMP_LENGTH = 0.20  # m
 GAUGE = 0.05  # m
@@ -63,12 +63,30 @@ class ShearResult:
         plt.close(fig)
 
 
-def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: int = 4, steps: int = 16
-               ) -> ShearResult:
-    """Shear sweep 0 -> 8 deg (`steps` steps); angle_deg is the warp's angle from the gauge direction.
+@dataclass
+class ShearSpecimen:
+    """The KES-FB1 specimen in its clamps: model, clamp vertices, in-plane constraints, tension."""
 
-    The response of this elastic model is odd in the angle, so the -8 deg half is its mirror.
-    """
+    p2: np.ndarray
+    model: ClothModel
+    lower: np.ndarray
+    upper: np.ndarray
+    constraints: VertexConstraints
+    tension: list
+
+    def sheared(self, x: np.ndarray, phi_deg: float) -> np.ndarray:
+        """x with the upper clamp moved sideways to shear angle phi."""
+        x = x.copy()
+        x[self.upper, 0] = self.p2[self.upper, 0] + GAUGE * np.tan(np.radians(phi_deg))
+        return x
+
+    def flat(self) -> np.ndarray:
+        """The unsheared flat positions (n, 3)."""
+        return np.column_stack([self.p2, np.zeros(len(self.p2))])
+
+
+def shear_specimen(material: Material, angle_deg: float = 0.0, nx: int = 16, ny: int = 4) -> ShearSpecimen:
+    """The 20 x 5 cm specimen, warp at angle_deg from the gauge direction, held in plane."""
     p2, tris = rectangle_mesh(CLAMP_LENGTH, GAUGE, nx, ny)
     a = np.radians(90.0 - angle_deg)
     model = build_cloth_model(p2, tris, material, warp=(np.cos(a), np.sin(a)))
@@ -81,17 +99,24 @@ def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: 
     c.slide(upper, np.tile([1.0, 0.0, 0.0], (len(upper), 1)))
     f = np.zeros((len(upper), 3))
     f[:, 1] = end_loads(p2[:, ::-1], upper, TENSION)
-    load = [PointLoads(upper, f)]
-    terms = [MembraneForce(model)]
-    x = np.column_stack([p2, np.zeros(n)])
+    return ShearSpecimen(p2, model, lower, upper, c, [PointLoads(upper, f)])
+
+
+def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: int = 4, steps: int = 16
+               ) -> ShearResult:
+    """Shear sweep 0 -> 8 deg (`steps` steps); angle_deg is the warp's angle from the gauge direction.
+
+    The response of this elastic model is odd in the angle, so the -8 deg half is its mirror.
+    """
+    spec = shear_specimen(material, angle_deg, nx, ny)
+    terms = [MembraneForce(spec.model)]
+    x = spec.flat()
     angles = np.linspace(0.0, MAX_ANGLE_DEG, steps + 1)
     forces = []
     for phi in angles:
-        x = x.copy()
-        x[upper, 0] = p2[upper, 0] + GAUGE * np.tan(np.radians(phi))
-        x = equilibrium(model, terms, x, c, loads=load, load_steps=1, force_scale=TENSION * CLAMP_LENGTH,
-                        what=f"KES-FB1 shear at {phi:.2f} deg")
-        forces.append(float(reaction(terms, x, upper)[0]) / CLAMP_LENGTH)
+        x = equilibrium(spec.model, terms, spec.sheared(x, phi), spec.constraints, loads=spec.tension,
+                        force_scale=TENSION * CLAMP_LENGTH, what=f"KES-FB1 shear at {phi:.2f} deg")
+        forces.append(float(reaction(terms, x, spec.upper)[0]) / CLAMP_LENGTH)
     forces = np.array(forces)
     lo, hi = SLOPE_RANGE_DEG
     sel = (angles >= lo - 1e-9) & (angles <= hi + 1e-9)
