@@ -37,10 +37,16 @@ def projection_matrix(constraints: VertexConstraints) -> sp.csr_matrix:
 class ImplicitEuler:
     """Backward Euler stepper for a ClothModel and its force terms.
 
-    newton_tol: stop when the largest velocity correction is below it (m/s); max_newton: Newton
+    newton_tol: stop when the mass-weighted RMS of the velocity residual M^-1 S R is below it
+    (m/s); max_newton: Newton
     iterations before the step is halved (at most max_halvings times, then SolverDivergence);
     linear_solver "direct" (SuperLU) or "cg" (block-Jacobi preconditioned CG; needs a
-    positive-definite system, i.e. projected/PSD force Jacobians).
+    positive-definite system, i.e. projected/PSD force Jacobians). The direct factorisation is
+    kept across iterations and steps of the same dt and constraints (a chord Newton method) and
+    refreshed, with a new Jacobian, whenever an update shrinks by less than half or a line search
+    fails; info["factorizations"] counts them. strict=False accepts a step whose residual fell but
+    did not reach newton_tol in max_newton iterations (an inexact Newton step, counted in
+    info["unconverged"]) instead of halving it.
     """
 
     def __init__(
@@ -53,6 +59,7 @@ class ImplicitEuler:
         max_halvings: int = 4,
         linear_solver: str = "direct",
         cg_tol: float = 1e-6,
+        strict: bool = True,
     ):
         if linear_solver not in ("direct", "cg"):
             raise ValueError(f"unknown linear solver {linear_solver!r}")
@@ -63,8 +70,12 @@ class ImplicitEuler:
         self.max_halvings = max_halvings
         self.linear_solver = linear_solver
         self.cg_tol = cg_tol
+        self.strict = strict
+        self.unconverged = 0
         self.mass = np.repeat(model.mass, 3)
         self.steps = 0
+        self.factorizations = 0
+        self._cache = None  # (dt, projections, solve) of the last direct factorisation
 
     def step(
         self,
@@ -83,7 +94,8 @@ class ImplicitEuler:
         x, v, iters, subs = self._advance(state.x, state.v, state.t, dt, cons, 0)
         if collision is not None:
             x, v = collision.end_step(state.x, x, v, dt)
-        info = dict(state.info, newton=iters, substeps=subs, step=self.steps)
+        info = dict(state.info, newton=iters, substeps=subs, step=self.steps,
+                    factorizations=self.factorizations, unconverged=self.unconverged)
         return State(x, v, state.t + dt, info)
 
     def _advance(self, x0, v0, t0, h, cons, depth):
@@ -104,7 +116,6 @@ class ImplicitEuler:
     def _newton(self, x0, v0, t0, h, cons):
         shape = x0.shape
         s = projection_matrix(cons)
-        held = sp.identity(x0.size, format="csr") - s
         dv = cons.prescribed_dv.ravel().copy()
         m = self.mass
 
@@ -116,42 +127,80 @@ class ImplicitEuler:
                 raise _NewtonFailure("non-finite forces")
             return s @ res, r
 
-        res, r = residual(dv, True)
-        merit = _merit(res, m)
-        for it in range(1, self.max_newton + 1):
-            a = sp.diags(m, format="csr")
-            if r.dfdv is not None:
-                a = a - h * r.dfdv
-            if r.dfdx is not None:
-                a = a - (h * h) * r.dfdx
-            system = (s @ a @ s + held).tocsr()
-            d = self._solve(system, -res)
+        solve = self._reusable(h, cons)
+        res, r = residual(dv, solve is None)
+        merit = initial = _merit(res, m)
+        scale = float(m.sum())
+        fresh = False
+        for it in range(self.max_newton + 1):
+            if np.sqrt(merit / scale) <= self.newton_tol:
+                v1 = v0 + dv.reshape(shape)
+                return x0 + h * v1, v1, it
+            if it == self.max_newton:
+                break
+            if solve is None:
+                if r.dfdx is None and r.dfdv is None:
+                    res, r = residual(dv, True)
+                solve = self._factor(self._system(r, h, s), h, cons)
+                fresh = True
+            d = solve(-res)
             if not np.all(np.isfinite(d)):
-                raise _NewtonFailure(f"non-finite Newton update at iteration {it}")
-            if np.abs(d).max(initial=0.0) <= self.newton_tol:
-                return x0 + h * (v0 + (dv + d).reshape(shape)), v0 + (dv + d).reshape(shape), it
+                raise _NewtonFailure(f"non-finite Newton update at iteration {it + 1}")
             alpha = 1.0
             while True:
                 trial = dv + alpha * d
-                res_t, r_t = residual(trial, True)
+                res_t, r_t = residual(trial, False)
                 merit_t = _merit(res_t, m)
                 if merit_t < merit or alpha < 1.0 / 16:
                     break
                 alpha *= 0.5
-            dv, res, r, merit = trial, res_t, r_t, merit_t
+            if merit_t > 0.25 * merit and not fresh:
+                solve = None  # the reused factorisation no longer contracts well: refresh it
+            if merit_t < merit:
+                dv, res, r, merit = trial, res_t, r_t, merit_t
+            elif fresh:
+                raise _NewtonFailure(f"no decrease of the residual at iteration {it + 1}")
+            fresh = False
+        if not self.strict and merit < initial:
+            self.unconverged += 1
+            v1 = v0 + dv.reshape(shape)
+            return x0 + h * v1, v1, self.max_newton
         raise _NewtonFailure(f"Newton did not converge in {self.max_newton} iterations")
 
-    def _solve(self, system: sp.csr_matrix, rhs: np.ndarray) -> np.ndarray:
+    def _system(self, r, h: float, s: sp.csr_matrix) -> sp.csr_matrix:
+        """S (M - h df/dv - h^2 df/dx) S + I - S."""
+        a = sp.diags(self.mass, format="csr")
+        if r.dfdv is not None:
+            a = a - h * r.dfdv
+        if r.dfdx is not None:
+            a = a - (h * h) * r.dfdx
+        return (s @ a @ s + sp.identity(s.shape[0], format="csr") - s).tocsr()
+
+    def _reusable(self, h: float, cons: VertexConstraints):
+        """The last direct factorisation if it was made for this step size and constraint set."""
+        cached = self._cache
+        if cached is None or self.linear_solver != "direct" or cached[0] != h:
+            return None
+        return cached[2] if np.array_equal(cached[1], cons.projection) else None
+
+    def _factor(self, system: sp.csr_matrix, h: float, cons: VertexConstraints):
+        self.factorizations += 1
         if self.linear_solver == "direct":
             try:
-                return spla.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A").solve(rhs)
+                lu = spla.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A")
             except RuntimeError as exc:
                 raise _NewtonFailure(f"singular system ({exc})") from None
+            self._cache = (h, cons.projection.copy(), lu.solve)
+            return lu.solve
         inv = _block_jacobi(system)
-        sol, info = spla.cg(system, rhs, rtol=self.cg_tol, maxiter=2000, M=inv)
-        if info != 0:
-            raise _NewtonFailure("CG did not converge")
-        return sol
+
+        def solve(rhs):
+            sol, info = spla.cg(system, rhs, rtol=self.cg_tol, maxiter=2000, M=inv)
+            if info != 0:
+                raise _NewtonFailure("CG did not converge")
+            return sol
+
+        return solve
 
 
 class _NewtonFailure(Exception):

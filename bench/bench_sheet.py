@@ -1,0 +1,244 @@
+"""Hanging-sheet benchmark: efabric's implicit and ODE solvers against pyPBD and MuJoCo flex.
+
+A 1 m x 1 m sheet starts horizontal at 1 m height, pinned at the two corners of one edge, and
+falls for 2 s under gravity (areal density 0.2 kg/m^2, E*h = 1000 N/m, nu = 0.3, B = 1e-6 N*m).
+Each run happens in its own process (separate peak memory); accuracy is the free-corner height
+error against efabric's implicit run with a ten times smaller step.
+
+    taskset -c 0 .venv/bin/python bench/bench_sheet.py [--sizes 25,100] [--quick] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+DENSITY = 0.2  # kg/m^2
+EH = 1000.0  # N/m
+NU = 0.3
+BENDING = 1e-6  # N*m
+HEIGHT = 1.0  # m
+
+
+def sheet_mesh(n: int):
+    """n x n vertices on the unit square; pins: the corners (0, 0) and (0, 1); free corner (1, 1)."""
+    from efabric.physics.grid import rectangle_mesh
+
+    verts, tris = rectangle_mesh(1.0, 1.0, n - 1, n - 1)
+    return verts, tris, np.array([0, n - 1]), n * n - 1
+
+
+def mean_edge_strain(x: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> float:
+    e = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1), axis=0)
+    rest = np.linalg.norm(verts[e[:, 0]] - verts[e[:, 1]], axis=1)
+    return float(np.mean(np.abs(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / rest - 1.0)))
+
+
+def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
+    from efabric.physics.forces.bending import BendingForce
+    from efabric.physics.forces.loads import Gravity
+    from efabric.physics.forces.membrane import MembraneForce
+    from efabric.physics.material import Material
+    from efabric.physics.model import build_cloth_model
+    from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+    from efabric.physics.solvers.ode import integrate_ode
+
+    verts, tris, pins, corner = sheet_mesh(n)
+    mat = Material(name="sheet-bench", areal_density=DENSITY, thickness=5e-4, stretch_warp=EH, stretch_weft=EH,
+                   shear=EH / (2 * (1 + NU)), poisson_warp_weft=NU, bending_warp=BENDING,
+                   bending_weft=BENDING, bending_bias=BENDING)
+    fixed = np.zeros(len(verts), dtype=bool)
+    fixed[pins] = True
+    model = build_cloth_model(verts, tris, mat, fixed=fixed)
+    x0 = np.column_stack([verts, np.full(len(verts), HEIGHT)])
+    if solver == "implicit":
+        forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
+        stepper = ImplicitEuler(model, forces, strict=False, max_newton=3, newton_tol=1e-3)
+        stepper.step(model.state(x0), dt)  # compile the kernels outside the timing
+        stepper = ImplicitEuler(model, forces, strict=False, max_newton=3, newton_tol=1e-3)
+        start = time.perf_counter()
+        end = simulate(stepper, model.state(x0), seconds, dt)
+        wall = time.perf_counter() - start
+        extra = {"steps": end.info["step"], "newton_iterations": end.info["newton_total"],
+                 "factorizations": end.info["factorizations"], "unconverged_steps": end.info["unconverged"]}
+    else:
+        forces = [MembraneForce(model), BendingForce(model), Gravity(model)]
+        integrate_ode(model, forces, model.state(x0), 1e-4, precision=1e-3)
+        start = time.perf_counter()
+        end = integrate_ode(model, forces, model.state(x0), seconds, method="BDF", precision=1e-4)
+        wall = time.perf_counter() - start
+        dt = float("nan")
+        extra = {"rhs_evaluations": end.info["nfev"], "jacobians": end.info["njev"],
+                 "factorizations": end.info["nlu"]}
+    return {"x": end.x, "wall": wall, "dt": dt, **extra}
+
+
+def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int) -> dict:
+    import pypbd as pbd
+
+    verts, tris, pins, corner = sheet_mesh(n)
+    sim = pbd.Simulation.getCurrent()
+    sim.initDefault()
+    model = sim.getModel()
+    # PBD is y-up: (x, y, height) -> (x, height, y)
+    pos = np.column_stack([verts[:, 0], np.full(len(verts), HEIGHT), verts[:, 1]])
+    tri_model = model.addTriangleModel(pos, tris.astype(np.uint32).ravel(), testMesh=False)
+    pd = model.getParticles()
+    area = np.zeros(len(verts))
+    p = verts[tris]
+    a = 0.5 * np.abs(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    np.add.at(area, tris.ravel(), np.repeat(a / 3.0, 3))
+    for i, m in enumerate(area * DENSITY):
+        pd.setMass(i, 0.0 if i in pins else float(m))
+    # XPBD distance constraints with k = E*h per edge (a spring per unit width) and XPBD isometric
+    # bending with stiffness B: the nearest these models come to the membrane and bending moduli.
+    model.addClothConstraints(tri_model, 4, EH, EH, EH, EH, NU, NU, False, False)
+    model.addBendingConstraints(tri_model, 3, BENDING)
+    pbd.TimeManager.getCurrent().setTimeStepSize(dt)
+    ts = sim.getTimeStep()
+    ts.setValueUInt(pbd.TimeStepController.NUM_SUB_STEPS, substeps)
+    ts.setValueUInt(pbd.TimeStepController.MAX_ITERATIONS, iterations)
+    steps = int(round(seconds / dt))
+    start = time.perf_counter()
+    for _ in range(steps):
+        ts.step(model)
+    wall = time.perf_counter() - start
+    q = np.array([pd.getPosition(i) for i in range(len(verts))])
+    return {"x": np.column_stack([q[:, 0], q[:, 2], q[:, 1]]), "wall": wall, "dt": dt, "steps": steps,
+            "iterations_per_substep": iterations, "substeps": substeps}
+
+
+def _flex_xml(n: int, timestep: float, pins: str) -> str:
+    spacing = 1.0 / (n - 1)
+    thickness = float(np.sqrt(12.0 * BENDING * (1 - NU * NU) / EH))  # D = E h^3/(12 (1 - nu^2)) = B
+    pin = f'<pin id="{pins}"/>' if pins else ""
+    return f"""<mujoco>
+  <option timestep="{timestep}" gravity="0 0 -9.81"/>
+  <worldbody>
+    <flexcomp name="sheet" type="grid" count="{n} {n} 1" spacing="{spacing} {spacing} 1" pos="0.5 0.5 {HEIGHT}"
+              dim="2" radius="0.001" mass="{DENSITY}">
+      <contact contype="0" conaffinity="0" selfcollide="none"/>
+      <edge equality="false"/>
+      <elasticity young="{EH / thickness}" poisson="{NU}" thickness="{thickness}" elastic2d="both"/>
+      {pin}
+    </flexcomp>
+  </worldbody>
+</mujoco>"""
+
+
+def run_mujoco(n: int, timestep: float, seconds: float) -> dict:
+    import mujoco
+
+    probe = mujoco.MjModel.from_xml_string(_flex_xml(n, timestep, ""))
+    data = mujoco.MjData(probe)
+    mujoco.mj_forward(probe, data)
+    p = data.flexvert_xpos.copy()
+    order = np.lexsort((p[:, 1], p[:, 0]))  # same vertex order as sheet_mesh: x major, y minor
+    _, _, pins, corner = sheet_mesh(n)
+    model = mujoco.MjModel.from_xml_string(_flex_xml(n, timestep, " ".join(str(order[i]) for i in pins)))
+    data = mujoco.MjData(model)
+    steps = int(round(seconds / timestep))
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    wall = time.perf_counter() - start
+    x = data.flexvert_xpos[order].copy()
+    return {"x": x, "wall": wall, "dt": timestep, "steps": steps}
+
+
+def worker(args) -> None:
+    if args.worker in ("implicit", "ode"):
+        out = run_efabric(args.size, args.dt, args.seconds, args.worker)
+    elif args.worker == "pypbd":
+        out = run_pypbd(args.size, args.dt, args.seconds, args.iterations, args.substeps)
+    else:
+        out = run_mujoco(args.size, args.dt, args.seconds)
+    verts, tris, _, corner = sheet_mesh(args.size)
+    x = out.pop("x")
+    out.update(vertices=len(verts), corner_height=float(x[corner, 2]),
+               mean_edge_strain=mean_edge_strain(x, verts, tris),
+               peak_memory_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    print(json.dumps(out))
+
+
+def spawn(name: str, size: int, dt: float, seconds: float, **extra) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", name, "--size", str(size), "--dt", repr(dt),
+           "--seconds", repr(seconds)]
+    for key, value in extra.items():
+        cmd += [f"--{key}", str(value)]
+    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1")
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        return {"error": proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "failed"}
+    row = json.loads(proc.stdout.strip().splitlines()[-1])
+    row["sim_seconds_per_wall_second"] = seconds / row["wall"]
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="25,100", help="vertices per side, comma separated")
+    ap.add_argument("--seconds", type=float, default=2.0, help="simulated time, s")
+    ap.add_argument("--dt", type=float, default=1 / 60, help="efabric implicit step, s")
+    ap.add_argument("--quick", action="store_true", help="smoke run: 10 x 10 vertices, 0.2 s")
+    ap.add_argument("--no-peers", action="store_true", help="skip pyPBD and MuJoCo")
+    ap.add_argument("--no-reference", action="store_true", help="skip the dt/10 reference (no errors)")
+    ap.add_argument("--json", action="store_true", help="print the table as JSON")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--size", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--iterations", type=int, default=10, help="pyPBD solver iterations per substep")
+    ap.add_argument("--substeps", type=int, default=5, help="pyPBD substeps per 1/60 s frame")
+    ap.add_argument("--mujoco-dt", type=float, default=1e-3, help="MuJoCo time step, s")
+    args = ap.parse_args()
+    if args.worker:
+        worker(args)
+        return
+    sizes = [10] if args.quick else [int(s) for s in args.sizes.split(",")]
+    seconds = 0.2 if args.quick else args.seconds
+    rows = []
+    for n in sizes:
+        runs = {"efabric implicit": spawn("implicit", n, args.dt, seconds)}
+        if not args.no_reference:
+            runs["efabric implicit dt/10 (reference)"] = spawn("implicit", n, args.dt / 10, seconds)
+        if n <= 25:
+            runs["efabric ODE (BDF)"] = spawn("ode", n, args.dt, seconds)
+        if not args.no_peers:
+            runs["pyPBD (XPBD)"] = spawn("pypbd", n, 1 / 60, seconds, iterations=args.iterations,
+                                         substeps=args.substeps)
+            runs["MuJoCo flex"] = spawn("mujoco", n, args.mujoco_dt, seconds)
+        ref = runs.get("efabric implicit dt/10 (reference)", {}).get("corner_height")
+        ours = runs["efabric implicit"].get("wall")
+        for name, row in runs.items():
+            if "corner_height" in row and ref is not None:
+                row["corner_height_error"] = abs(row["corner_height"] - ref)
+            if ours and "wall" in row and not name.startswith("efabric"):
+                row["efabric_wall_over_this"] = ours / row["wall"]
+            rows.append({"simulator": name, "size": f"{n}x{n}", **row})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    cols = ["simulator", "size", "vertices", "dt", "steps", "newton_iterations", "wall",
+            "sim_seconds_per_wall_second", "peak_memory_mb", "mean_edge_strain", "corner_height",
+            "corner_height_error", "efabric_wall_over_this"]
+    print(" | ".join(cols))
+    for r in rows:
+        if "error" in r:
+            print(f"{r['simulator']} | {r['size']} | failed: {r['error']}")
+            continue
+        cells = []
+        for c in cols:
+            v = r.get(c, "")
+            cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
+        print(" | ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
