@@ -36,7 +36,9 @@ def sheet_mesh(n: int):
 
 
 def mean_edge_strain(x: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> float:
-    e = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1), axis=0)
+    from efabric.physics.model import mesh_topology
+
+    e = mesh_topology(tris)[0]
     rest = np.linalg.norm(verts[e[:, 0]] - verts[e[:, 1]], axis=1)
     return float(np.mean(np.abs(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / rest - 1.0)))
 
@@ -45,15 +47,13 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
     from efabric.physics.forces.bending import BendingForce
     from efabric.physics.forces.loads import Gravity
     from efabric.physics.forces.membrane import MembraneForce
-    from efabric.physics.material import Material
+    from efabric.physics.material import load_material
     from efabric.physics.model import build_cloth_model
     from efabric.physics.solvers.implicit import ImplicitEuler, simulate
     from efabric.physics.solvers.ode import integrate_ode
 
     verts, tris, pins, corner = sheet_mesh(n)
-    mat = Material(name="sheet-bench", areal_density=DENSITY, thickness=5e-4, stretch_warp=EH, stretch_weft=EH,
-                   shear=EH / (2 * (1 + NU)), poisson_warp_weft=NU, bending_warp=BENDING,
-                   bending_weft=BENDING, bending_bias=BENDING)
+    mat = load_material("sheet-bench")  # the values above
     fixed = np.zeros(len(verts), dtype=bool)
     fixed[pins] = True
     model = build_cloth_model(verts, tris, mat, fixed=fixed)
@@ -122,8 +122,8 @@ def _flex_xml(n: int, timestep: float, pins: str) -> str:
     return f"""<mujoco>
   <option timestep="{timestep}" gravity="0 0 -9.81"/>
   <worldbody>
-    <flexcomp name="sheet" type="grid" count="{n} {n} 1" spacing="{spacing} {spacing} 1" pos="0.5 0.5 {HEIGHT}"
-              dim="2" radius="0.001" mass="{DENSITY}">
+    <flexcomp name="sheet" type="grid" count="{n} {n} 1" spacing="{spacing} {spacing} 1"
+              pos="0.5 0.5 {HEIGHT}" dim="2" radius="0.001" mass="{DENSITY}">
       <contact contype="0" conaffinity="0" selfcollide="none"/>
       <edge equality="false"/>
       <elasticity young="{EH / thickness}" poisson="{NU}" thickness="{thickness}" elastic2d="both"/>
