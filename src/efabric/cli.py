@@ -36,7 +36,7 @@ def demo(
 def main() -> None:
     """Entry point: run the app, turning EfabricError into one line on stderr and exit 2."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)
     except EfabricError as err:
         print(f"efabric: {err.message()}", file=sys.stderr)
         sys.exit(2)
@@ -51,3 +51,4 @@ def main() -> None:
             ex.show()
             sys.exit(ex.exit_code)
         raise
+    sys.exit(code if isinstance(code, int) else 0)

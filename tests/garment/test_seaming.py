@@ -71,3 +71,18 @@ def test_seam_springs_pull_pairs_together_with_exact_jacobian():
     dv = 1e-6 * rng.normal(size=(4, 3))
     r3 = springs.evaluate(x, v + dv, 0.0)
     assert np.allclose(r3.forces - r.forces, (r.dfdv @ dv.ravel()).reshape(4, 3), atol=1e-12)
+
+
+def test_saturated_seam_springs_pull_with_constant_force_and_exact_jacobian():
+    pairs = np.array([[0, 2], [1, 3]])
+    springs = SeamSprings(4, pairs, stiffness=5.0, reach=0.02)
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(4, 3))
+    r = springs.evaluate(x, np.zeros_like(x), 0.0, jacobian=True)
+    assert np.allclose(np.linalg.norm(r.forces[:2], axis=1), 5.0 * 0.02)
+    dx = 1e-7 * rng.normal(size=(4, 3))
+    r2 = springs.evaluate(x + dx, np.zeros_like(x), 0.0)
+    assert np.allclose(r2.forces - r.forces, (r.dfdx @ dx.ravel()).reshape(4, 3), atol=1e-12)
+    # energy is the potential of the forces
+    e2 = springs.evaluate(x + dx, np.zeros_like(x), 0.0).energy
+    assert e2 - r.energy == pytest.approx(-np.sum(r.forces * dx), rel=1e-4)

@@ -77,10 +77,12 @@ class Dresser:
             MassDamping(model, s.loads.damping),
         ]
         if len(run.pairs):
-            forces.append(SeamSprings(model.n_vertices, run.pairs, s.seams.stiffness, s.seams.damping))
+            forces.append(SeamSprings(model.n_vertices, run.pairs, s.seams.stiffness, s.seams.damping,
+                                      s.seams.reach))
         if any(s.loads.wind):
             forces.append(Wind(model, s.loads.wind, s.loads.wind_drag))
-        self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision)
+        # precision is relative: Newton stops at velocity corrections below precision * 10 m/s
+        self.solver = ImplicitEuler(model, forces, newton_tol=10.0 * s.simulation.precision, max_newton=12)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
                             s.collision.friction, fixed=model.fixed, gravity=g)
         if len(run.pairs):

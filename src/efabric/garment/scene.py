@@ -49,6 +49,7 @@ class LoadSettings(_Section):
 class SeamSettings(_Section):
     stiffness: float = Field(20.0, gt=0, description="spring stiffness per seam pair, N/m")
     damping: float = Field(0.5, ge=0, description="dashpot per seam pair, N*s/m")
+    reach: float = Field(0.02, gt=0, description="beyond this gap the pull stays at stiffness*reach, m")
     merge_distance: float = Field(1e-3, gt=0, description="pairs closer than this merge, m")
 
 

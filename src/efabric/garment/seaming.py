@@ -12,29 +12,52 @@ from efabric.physics.model import ClothModel, mesh_topology
 
 
 class SeamSprings:
-    """Zero-rest-length springs f_a = -k (x_a - x_b) between seam pairs, with dashpots c (v_a - v_b).
+    """Seam springs between pairs: f_a = -k d for gaps |d| <= reach, a constant pull k*reach beyond.
 
-    k in N/m per pair, c in N*s/m per pair; forces are linear so the Jacobians are constant.
+    d = x_a - x_b; k in N/m per pair, reach in m (the pull saturates so that far-apart pieces
+    are drawn together gently), c in N*s/m per pair for the dashpot c (v_a - v_b).
     """
 
-    def __init__(self, n_vertices: int, pairs: np.ndarray, stiffness: float, damping: float = 0.0):
+    def __init__(self, n_vertices: int, pairs: np.ndarray, stiffness: float, damping: float = 0.0,
+                 reach: float = np.inf):
         self.pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
         self.k = float(stiffness)
         self.c = float(damping)
+        self.reach = float(reach)
         self.n = n_vertices
         self._laplacian = _pair_laplacian(n_vertices, self.pairs)
 
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
         f = np.zeros((self.n, 3))
         a, b = self.pairs[:, 0], self.pairs[:, 1]
-        d = self.k * (x[a] - x[b]) + self.c * (v[a] - v[b])
-        np.add.at(f, a, -d)
-        np.add.at(f, b, d)
-        energy = 0.5 * self.k * float(np.sum((x[a] - x[b]) ** 2))
+        d = x[a] - x[b]
+        gap = np.linalg.norm(d, axis=1)
+        far = gap > self.reach
+        scale = np.where(far, self.reach / np.maximum(gap, 1e-300), 1.0)
+        pull = self.k * scale[:, None] * d + self.c * (v[a] - v[b])
+        np.add.at(f, a, -pull)
+        np.add.at(f, b, pull)
+        stretched = self.k * self.reach * (gap - 0.5 * self.reach)
+        energy = float(np.sum(np.where(far, stretched, 0.5 * self.k * gap**2)))
         if not jacobian:
             return ForceResult(f, energy=energy)
         dfdv = -self.c * self._laplacian if self.c else None
-        return ForceResult(f, -self.k * self._laplacian, dfdv, energy)
+        if not far.any():
+            return ForceResult(f, -self.k * self._laplacian, dfdv, energy)
+        # per pair block B = k * scale * (I - far * u u^T); df_a/dx_a = -B, df_a/dx_b = +B
+        u = d / np.maximum(gap, 1e-300)[:, None]
+        blocks = self.k * scale[:, None, None] * (
+            np.eye(3)[None] - far[:, None, None] * np.einsum("ki,kj->kij", u, u))
+        ia = 3 * a[:, None] + np.arange(3)
+        ib = 3 * b[:, None] + np.arange(3)
+        rows, cols, vals = [], [], []
+        for r_idx, c_idx, sign in ((ia, ia, -1.0), (ib, ib, -1.0), (ia, ib, 1.0), (ib, ia, 1.0)):
+            rows.append(np.repeat(r_idx, 3, axis=1).ravel())
+            cols.append(np.tile(c_idx, (1, 3)).ravel())
+            vals.append(sign * blocks.reshape(len(a), 9).ravel())
+        dfdx = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(3 * self.n, 3 * self.n))
+        return ForceResult(f, dfdx, dfdv, energy)
 
 
 def _pair_laplacian(n: int, pairs: np.ndarray) -> sp.csr_matrix:
