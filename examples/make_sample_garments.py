@@ -1,5 +1,5 @@
-"""Regenerate the bundled sample garments src/efabric/data/garments/{skirt,dress}.dxf from
-efabric's own parametric drafting (default measurements).
+"""Regenerate the bundled sample garments src/efabric/data/garments/{skirt,dress}.{dxf,seam} from
+efabric's own parametric drafting (default measurements, which fit the default female avatar).
 
 Run: .venv/bin/python examples/make_sample_garments.py
 """
@@ -10,6 +10,7 @@ from pathlib import Path
 
 from efabric.patterns.dxf_write import write_aama_dxf
 from efabric.patterns.samples import dress, skirt
+from efabric.patterns.seam_file import SeamFile, write_seam_file
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "efabric" / "data" / "garments"
 
@@ -17,4 +18,6 @@ if __name__ == "__main__":
     for name, draft in (("skirt", skirt), ("dress", dress)):
         pattern, seams = draft()
         path = write_aama_dxf(pattern, OUT / f"{name}.dxf", style=f"efabric sample {name}")
+        belt = {p.name: tuple(p.belt_points) for p in pattern.pieces if p.belt_points}
+        write_seam_file(OUT / f"{name}.seam", SeamFile(seams, belt))
         print(f"{path.name}: {len(pattern.pieces)} pieces, {len(seams)} seams")

@@ -22,11 +22,12 @@ from efabric.patterns.seams import BoundaryRange, Seam
 
 @dataclass(frozen=True)
 class Measurements:
-    """Body measurements and drafting choices, metres; defaults are a women's EU 38."""
+    """Body measurements and drafting choices, metres; the defaults fit the default female avatar
+    (efabric.avatar.parametric.female(): bust 0.92, waist 0.74, hip 1.00, about EU 40)."""
 
-    bust: float = 0.88
-    waist: float = 0.70
-    hip: float = 0.96
+    bust: float = 0.92
+    waist: float = 0.74
+    hip: float = 1.00
     waist_to_hip: float = 0.20
     skirt_length: float = 0.60  # waist to hem
     shoulder_to_waist: float = 0.42  # neck point at the shoulder to waist, vertically
