@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_on_triangle, coplanar_times, pseudo_normal
+from efabric.physics.collision.geometry import closest_on_triangle, earliest_contact, pseudo_normal
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -67,22 +67,12 @@ def swept_contact(x0, x1, active, V0, V1, tris, lo, hi, cell, start, items, tol)
         for j in range(found):
             k = buf[j]
             ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
-            m = coplanar_times(x0[i], x1[i], V0[ia], V1[ia], V0[ib], V1[ib], V0[ic], V1[ic], roots)
-            for r in range(m):
-                t = roots[r]
-                if t >= best:
-                    break
-                p = x0[i] + t * (x1[i] - x0[i])
-                a = V0[ia] + t * (V1[ia] - V0[ia])
-                b = V0[ib] + t * (V1[ib] - V0[ib])
-                c = V0[ic] + t * (V1[ic] - V0[ic])
-                wa, wb, wc = closest_on_triangle(p, a, b, c)
-                q = wa * a + wb * b + wc * c
-                if ((p - q) ** 2).sum() <= tol * tol:
-                    best = t
-                    tri[i] = k
-                    bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
-                    break
+            t, wa, wb, wc = earliest_contact(x0[i], x1[i], V0[ia], V1[ia], V0[ib], V1[ib], V0[ic],
+                                             V1[ic], best, roots, tol)
+            if t >= 0.0:
+                best = t
+                tri[i] = k
+                bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
         if best <= 1.0:
             hit_t[i] = best
     return hit_t, tri, bary

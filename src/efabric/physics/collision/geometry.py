@@ -188,3 +188,23 @@ def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
         out[found] = hi
         found += 1
     return found
+
+
+@njit(cache=True)
+def earliest_contact(p0, p1, a0, a1, b0, b1, c0, c1, before, roots, tol):
+    """First time t < `before` at which the moving point touches the moving triangle from its
+    front (within tol); returns (t, wa, wb, wc), t = -1 if none. `roots` is scratch (3,)."""
+    m = coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, roots)
+    for r in range(m):
+        t = roots[r]
+        if t >= before:
+            break
+        p = p0 + t * (p1 - p0)
+        a = a0 + t * (a1 - a0)
+        b = b0 + t * (b1 - b0)
+        c = c0 + t * (c1 - c0)
+        wa, wb, wc = closest_on_triangle(p, a, b, c)
+        q = wa * a + wb * b + wc * c
+        if ((p - q) ** 2).sum() <= tol * tol:
+            return t, wa, wb, wc
+    return -1.0, 0.0, 0.0, 0.0
