@@ -38,3 +38,10 @@ class SolverDivergence(EfabricError):
 
 class FormatError(EfabricError):
     """A binary or text file is truncated, foreign or from a newer format version."""
+
+
+def config_error(ex, path: str | Path | None = None) -> ConfigError:
+    """The first error of a pydantic ValidationError as a ConfigError naming the dotted key."""
+    first = ex.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    return ConfigError(first["msg"], path=path, item=where)

@@ -8,7 +8,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from efabric.errors import ConfigError
+from efabric.errors import ConfigError, config_error
 
 
 class _Section(BaseModel):
@@ -96,6 +96,4 @@ def load_scene(path: str | Path) -> Scene:
     try:
         return Scene.model_validate(data)
     except ValidationError as err:
-        first = err.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "scene"
-        raise ConfigError(first["msg"], path=path, item=where) from None
+        raise config_error(err, path) from None

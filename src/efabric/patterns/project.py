@@ -16,7 +16,7 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from efabric.errors import ConfigError, EfabricError
+from efabric.errors import ConfigError, EfabricError, config_error
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern, Piece
 from efabric.patterns.seam_file import SeamFile, read_seam_file, write_seam_file
@@ -122,13 +122,7 @@ def validated(model: type[BaseModel], **values) -> BaseModel:
     try:
         return model(**values)
     except ValidationError as ex:
-        raise _config_error(ex) from None
-
-
-def _config_error(ex: ValidationError, path: str | Path | None = None) -> ConfigError:
-    """The first pydantic error as a ConfigError naming the dotted key."""
-    first = ex.errors()[0]
-    return ConfigError(first["msg"], path=path, item=".".join(str(p) for p in first["loc"]) or "(top level)")
+        raise config_error(ex) from None
 
 
 def parse_project(text: str, path: str | Path = PROJECT_FILE) -> ProjectFile:
@@ -140,7 +134,7 @@ def parse_project(text: str, path: str | Path = PROJECT_FILE) -> ProjectFile:
     try:
         return ProjectFile.model_validate(raw)
     except ValidationError as ex:
-        raise _config_error(ex, path) from None
+        raise config_error(ex, path) from None
 
 
 def read_project(path: str | Path) -> ProjectFile:
