@@ -59,10 +59,10 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
     model = build_cloth_model(verts, tris, mat, fixed=fixed)
     x0 = np.column_stack([verts, np.full(len(verts), HEIGHT)])
     if solver == "implicit":
-        forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
-        stepper = ImplicitEuler(model, forces, strict=False, max_newton=3, newton_tol=1e-3)
-        stepper.step(model.state(x0), dt)  # compile the kernels outside the timing
-        stepper = ImplicitEuler(model, forces, strict=False, max_newton=3, newton_tol=1e-3)
+        forces = [MembraneForce(model, projected=True), Gravity(model)]
+        options = {"strict": False, "max_newton": 3, "newton_tol": 1e-3, "lagged": [BendingForce(model)]}
+        ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
+        stepper = ImplicitEuler(model, forces, **options)
         start = time.perf_counter()
         end = simulate(stepper, model.state(x0), seconds, dt)
         wall = time.perf_counter() - start

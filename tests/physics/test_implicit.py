@@ -119,3 +119,15 @@ def test_velocity_verlet_conserves_energy_with_the_internal_forces():
     assert pot > 1e-6 * e0  # the mesh really deforms
     assert abs(energies[-1] - e0) / e0 < 1e-4
     assert max(abs(e - e0) for e in energies) / e0 < 1e-3
+
+
+def test_lagged_terms_reach_the_same_backward_euler_step():
+    model, x = hanging_sheet(6)
+    membrane, bending, gravity = MembraneForce(model), BendingForce(model), Gravity(model)
+    rng = np.random.default_rng(5)
+    state = model.state(x + 0.01 * rng.normal(size=x.shape))
+    full = ImplicitEuler(model, [membrane, bending, gravity], newton_tol=1e-9, max_newton=30)
+    lagged = ImplicitEuler(model, [membrane, gravity], lagged=[bending], newton_tol=1e-9, max_newton=30)
+    a, b = full.step(state, 0.01), lagged.step(state, 0.01)
+    assert np.abs(a.v - b.v).max() < 1e-6
+    assert b.info["newton"] >= a.info["newton"]

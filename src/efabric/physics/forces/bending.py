@@ -158,7 +158,8 @@ def _hinge_terms(x, hinges, n_free, dedtheta, d2edtheta2, want_jac, psd, forces,
         c1, c2 = dedtheta[h], d2edtheta2[h]
         for a in range(4):
             if idx[a] < n_free:
-                forces[idx[a]] -= c1 * g[a]
+                for c in range(3):
+                    forces[idx[a], c] -= c1 * g[a, c]
         if not want_jac:
             continue
         for a in range(4):
@@ -244,6 +245,9 @@ class BendingForce:
         s2 = 1.0 - c2
         self.weights = np.stack([c2 * (c2 - s2), s2 * (s2 - c2), 4.0 * s2 * c2], axis=-1)  # (h, 2, 3)
         self.tri_mat = np.where(both >= 0, model.tri_material[np.maximum(both, 0)], -1)
+        self.rigidity = None
+        if self.linear:
+            self.rigidity = self._moments(np.zeros(len(self.hinges)))[1]
         # Ghost clamp points carry zero blocks: map them onto their edge's first vertex.
         real = np.where(self.hinges < self.n, self.hinges, self.hinges[:, :1])
         self.pattern = BlockPattern(real, self.n)
@@ -256,6 +260,8 @@ class BendingForce:
 
     def _moments(self, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Moment and dM/dkappa per hinge, averaged over the two triangles' materials."""
+        if self.rigidity is not None:
+            return self.rigidity * kappa, self.rigidity
         m = np.zeros_like(kappa)
         dm = np.zeros_like(kappa)
         count = np.zeros_like(kappa)

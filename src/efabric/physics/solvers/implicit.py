@@ -46,7 +46,9 @@ class ImplicitEuler:
     refreshed, with a new Jacobian, whenever an update shrinks by less than half or a line search
     fails; info["factorizations"] counts them. strict=False accepts a step whose residual fell but
     did not reach newton_tol in max_newton iterations (an inexact Newton step, counted in
-    info["unconverged"]) instead of halving it.
+    info["unconverged"]) instead of halving it. `lagged` terms enter the residual (the step stays
+    backward Euler) but not the Newton matrix: for weak, wide-stencil terms such as the bending
+    of a light fabric, whose Jacobian would triple the factorisation's fill.
     """
 
     def __init__(
@@ -60,11 +62,13 @@ class ImplicitEuler:
         linear_solver: str = "direct",
         cg_tol: float = 1e-6,
         strict: bool = True,
+        lagged: Sequence[ForceTerm] = (),
     ):
         if linear_solver not in ("direct", "cg"):
             raise ValueError(f"unknown linear solver {linear_solver!r}")
         self.model = model
         self.forces = list(forces)
+        self.lagged = list(lagged)
         self.newton_tol = newton_tol
         self.max_newton = max_newton
         self.max_halvings = max_halvings
@@ -122,6 +126,8 @@ class ImplicitEuler:
         def residual(dvec, jacobian):
             v1 = v0 + dvec.reshape(shape)
             r = sum_forces(self.forces, x0 + h * v1, v1, t0 + h, jacobian)
+            if self.lagged:
+                r.forces += sum_forces(self.lagged, x0 + h * v1, v1, t0 + h).forces
             res = m * dvec - h * r.forces.ravel()
             if not np.all(np.isfinite(res)):
                 raise _NewtonFailure("non-finite forces")
