@@ -68,14 +68,15 @@ def test_arms_leave_room_beside_the_torso(body):
     assert not np.any((x > s.semi_axes[0] + 0.005) & (x < s.semi_axes[0] + 0.04))  # ...4 cm away
 
 
-def test_bundled_avatar_is_the_generated_one():
-    path = bundled_path("female")
+def test_bundled_avatar_is_the_generated_one(body):
+    m, b = body
+    preset = "female" if m.female else "male"
+    path = bundled_path(preset)
     assert path.stat().st_size < 1_000_000
-    a = default_avatar("female")
-    b = generate_body(female())
+    a = default_avatar(preset)
     assert np.array_equal(a.faces, b.faces)
     assert np.allclose(a.vertices, b.vertices, atol=1e-5)
     a.vertices[:] = 0.0  # callers get copies
-    assert default_avatar("female").vertices.any()
+    assert default_avatar(preset).vertices.any()
     with pytest.raises(ValueError, match="preset"):
         default_avatar("child")
