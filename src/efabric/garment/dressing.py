@@ -17,6 +17,8 @@ from efabric.garment.assemble import GarmentCloth
 from efabric.garment.scene import Scene
 from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_gaps
 from efabric.physics.collision.body import BodyCollider
+from efabric.physics.collision.combined import CollisionSet
+from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.forces.bending import BendingForce
 from efabric.physics.forces.loads import Gravity, MassDamping, Wind
 from efabric.physics.forces.membrane import MembraneForce
@@ -81,15 +83,25 @@ class Dresser:
                                       s.seams.reach))
         if any(s.loads.wind):
             forces.append(Wind(model, s.loads.wind, s.loads.wind_drag))
-        # precision is relative: Newton stops at velocity corrections below precision * 10 m/s
-        self.solver = ImplicitEuler(model, forces, newton_tol=10.0 * s.simulation.precision, max_newton=12)
+        # precision: RMS velocity residual (m/s) at which Newton stops; a step that has not reached
+        # it after max_newton iterations is accepted as an inexact Newton step (strict=False)
+        self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision, max_newton=6,
+                                    strict=False)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
                             s.collision.friction, fixed=model.fixed, gravity=g)
         if len(run.pairs):
             body.mark_seam(np.unique(run.pairs))
         if len(run.belt):
             body.mark_sticky(run.belt)
-        self.collision = body
+        self.body = body
+        handlers = [body]
+        if s.collision.self_collision:
+            layers = SelfCollider(model, s.collision.thickness)
+            if len(run.pairs):
+                layers.ignore(np.unique(run.pairs))
+            self.solver.forces.append(layers)
+            handlers.append(layers)
+        self.collision = CollisionSet(handlers)
 
     def step(self, dt: float) -> None:
         """One server step, then merging of the seam pairs that have closed."""
@@ -108,7 +120,7 @@ class Dresser:
 
     def _merge(self, mask: np.ndarray) -> None:
         run = self.run
-        stuck = self.collision.stuck_tri.copy() if hasattr(self.collision, "stuck_tri") else None
+        stuck = self.body.stuck_tri.copy()
         res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
         run.survivor = res.survivor[run.survivor]
         run.model = res.model
@@ -117,12 +129,12 @@ class Dresser:
         run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
         run.merges += 1
         self._build()
-        if stuck is not None and len(stuck) == len(res.survivor):
+        if len(stuck) == len(res.survivor):
             self._carry_stuck(stuck, res.survivor)
 
     def _carry_stuck(self, stuck: np.ndarray, survivor: np.ndarray) -> None:
         """Belt points already stuck to the body stay stuck after renumbering."""
-        body = self.collision
+        body = self.body
         body._ensure(self.run.model.n_vertices)
         was = np.flatnonzero(stuck >= 0)
         body.stuck_tri[survivor[was]] = stuck[was]

@@ -22,7 +22,8 @@ class Placement:
     """Where one piece goes: a slot (front/back/left/right/around) at a landmark, or a transform.
 
     The piece's top (along its grain) sits `offset` m above landmark `height`; `clearance` is
-    the gap between body and cloth; `transform` (4x4, metres) replaces the automatic placement.
+    the gap between body and cloth; `anchor` is the piece x (grain frame) put on the slot, by
+    default the middle of the piece; `transform` (4x4, metres) replaces the automatic placement.
     """
 
     slot: str = "front"
@@ -30,6 +31,7 @@ class Placement:
     offset: float = 0.0
     clearance: float = 0.03
     transform: tuple[tuple[float, ...], ...] | None = None
+    anchor: float | None = None
 
 
 def grain_frame(points: np.ndarray, grain: tuple[float, float]) -> np.ndarray:
@@ -65,7 +67,8 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
         avatar.vertices, avatar.faces, float(z.min()), float(z.max()), centre, placement.clearance
     )
     theta0 = SLOT_ANGLES.get(placement.slot, SLOT_ANGLES["back"])
-    s = p[:, 0] - 0.5 * (p[:, 0].min() + p[:, 0].max())
+    anchor = 0.5 * (p[:, 0].min() + p[:, 0].max()) if placement.anchor is None else placement.anchor
+    s = p[:, 0] - anchor
     theta = ellipse.angle_at_arc(theta0, s)
     xy = ellipse.point(theta)
     return np.column_stack([xy, z])

@@ -33,6 +33,13 @@ class SelfCollider:
         self.inv_mass = np.where(model.fixed, 0.0, inv)
         self.stats = {"impulses": 0, "unresolved": 0, "pairs": 0}
         self._frozen = None
+        self._ignored = np.zeros(self.n, dtype=bool)
+
+    def ignore(self, vertices: np.ndarray) -> None:
+        """Leave out pairs of `vertices` and of triangles touching them (open seams, whose partners
+        must be allowed to meet)."""
+        self._ignored[:] = False
+        self._ignored[np.asarray(vertices, dtype=np.int64)] = True
 
     # -- ForceTerm -----------------------------------------------------------------------------
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
@@ -89,7 +96,8 @@ class SelfCollider:
             x1 = base + dt * v
             lo, hi = triangle_boxes(x0, self.tris, 1e-6, x1)
             h = SpatialHash(lo, hi)
-            pv, pt, w, tc, n = vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+            pv, pt, w, tc, n = self._kept(*vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start,
+                                                  h.items, 1e-7))
             if len(pv) == 0:
                 unresolved = 0
                 break
@@ -115,4 +123,11 @@ class SelfCollider:
     def _pairs(self, x: np.ndarray, radius: float):
         x = np.ascontiguousarray(x, dtype=float)
         h = SpatialHash(*triangle_boxes(x, self.tris, radius))
-        return vf_proximity(x, self.tris, h.lo, h.hi, h.cell, h.start, h.items, radius)
+        return self._kept(*vf_proximity(x, self.tris, h.lo, h.hi, h.cell, h.start, h.items, radius))
+
+    def _kept(self, pv, pt, *rest):
+        """The pairs whose vertex and triangle are not ignored."""
+        if not self._ignored.any():
+            return (pv, pt, *rest)
+        keep = ~(self._ignored[pv] | self._ignored[self.tris[pt]].any(axis=1))
+        return (pv[keep], pt[keep], *(r[keep] for r in rest))
