@@ -14,12 +14,13 @@ import math
 import struct
 import warnings
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pywt
 import zstandard
+from numba import njit
 
 from efabric.errors import FormatError
 from efabric.io.animation import Animation, Topology, max_vertex_error, rms_vertex_error
@@ -55,6 +56,7 @@ class WvtHeader:
     ends: np.ndarray  # (n_coded, 2, 3) int64: first and last positions on the trend grid
     trend_step: float  # m
     n_chunks: int
+    pred: Predictors | None = field(default=None, repr=False, compare=False)  # computed once
 
     @property
     def n_frames(self) -> int:
@@ -62,17 +64,17 @@ class WvtHeader:
 
     def predictors(self) -> Predictors:
         """Parallelogram predictors over the coded vertices (eliminated particles folded onto survivors)."""
+        if self.pred is not None:
+            return self.pred
         topo = self.topology
         slot = np.full(topo.n_vertices, -1, np.int64)
         slot[self.coded] = np.arange(len(self.coded))
         return predictors(slot[topo.survivor[topo.triangles]], len(self.coded))
 
-    def trend(self) -> np.ndarray:
-        """(F, n_coded, 3) float32 straight lines from each vertex's first to its last position."""
-        ends = self.ends.astype(np.float32) * np.float32(self.trend_step)
-        w = np.arange(self.n_frames, dtype=np.float32) / np.float32(max(self.n_frames - 1, 1))
-        w = w[:, None, None]
-        return ends[None, :, 0] + (ends[:, 1] - ends[:, 0])[None] * w
+    def frames(self, signal: np.ndarray) -> np.ndarray:
+        """(F, n_coded, 3) float32 frames: the temporal signal (n_coded, 3, >= F) plus each vertex's
+        straight line from its first to its last position."""
+        return _add_trend(signal, self.ends, np.float32(self.trend_step), self.n_frames)
 
     def band_lengths(self) -> list[int]:
         m = self.padded_frames
@@ -105,9 +107,32 @@ def _unpack_ints(cur: Cursor, count: int, item: str) -> np.ndarray:
     (width,) = cur.unpack("B", f"{item} width")
     if width not in (1, 2, 4, 8):
         raise cur.fail(f"{item} has invalid integer width {width}")
-    planes = cur.array("u1", (width, count), item)
-    z = np.ascontiguousarray(planes.T).view(f"<u{width}").reshape(count).astype(np.int64)
-    return (z >> 1) ^ -(z & 1)
+    return _unzigzag(np.frombuffer(cur.take(width * count, item), np.uint8), width, count)
+
+
+@njit(cache=True)
+def _unzigzag(planes, width, count):  # pragma: no cover - compiled
+    out = np.empty(count, np.int64)
+    for i in range(count):
+        z = np.uint64(0)
+        for w in range(width):
+            z |= np.uint64(planes[w * count + i]) << np.uint64(8 * w)
+        out[i] = np.int64(z >> np.uint64(1)) ^ -np.int64(z & np.uint64(1))
+    return out
+
+
+@njit(cache=True)
+def _add_trend(signal, ends, step, n_frames):  # pragma: no cover - compiled
+    n = signal.shape[0]
+    out = np.empty((n_frames, n, 3), np.float32)
+    denom = np.float32(max(n_frames - 1, 1))
+    for v in range(n):
+        for i in range(3):
+            e0 = np.float32(ends[v, 0, i]) * step
+            d = np.float32(ends[v, 1, i]) * step - e0
+            for f in range(n_frames):
+                out[f, v, i] = signal[v, i, f] + (e0 + d * (np.float32(f) / denom))
+    return out
 
 
 def _shuffled_floats(a: np.ndarray) -> bytes:
@@ -130,29 +155,29 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
 
 
 def _pack_band(q: np.ndarray, pred: Predictors) -> bytes:
-    """Band (length, n_coded, 3) ints -> parallelogram residuals, coordinate-major, packed."""
-    res = residuals(q.transpose(1, 0, 2), pred)
-    return _pack_ints(res.transpose(2, 1, 0))
+    """Band (n_coded, 3, length) ints -> parallelogram residuals, packed as (3, length, n_coded)."""
+    res = residuals(q, pred)
+    return _pack_ints(res.transpose(1, 2, 0))
 
 
 def _unpack_band(cur: Cursor, shape: tuple[int, int, int], pred: Predictors) -> np.ndarray:
-    length, n, _ = shape
-    res = _unpack_ints(cur, math.prod(shape), "coefficients").reshape(3, length, n).transpose(2, 1, 0)
-    return reconstruct(res, pred).transpose(1, 0, 2)
+    n, _, length = shape
+    res = _unpack_ints(cur, math.prod(shape), "coefficients").reshape(3, length, n).transpose(2, 0, 1)
+    return reconstruct(res, pred)
 
 
 def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray:
-    """Frames (F, n_coded, 3) float32 from quantised bands; a missing band counts as zeros."""
-    shape = (len(header.coded), 3)
-    coeffs = [np.zeros((length, *shape), np.float32) if q is None else q.astype(np.float32) * np.float32(s)
+    """Frames (F, n_coded, 3) float32 from quantised bands (n_coded, 3, length); a missing band is zero."""
+    n = len(header.coded)
+    coeffs = [np.zeros((n, 3, length), np.float32) if q is None else q.astype(np.float32) * np.float32(s)
               for q, s, length in zip(bands, header.band_steps, header.band_lengths(), strict=True)]
     if header.levels == 0:
         signal = coeffs[0]
     else:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            signal = pywt.waverec(coeffs, header.wavelet, mode="periodization", axis=0)
-    return signal[: header.n_frames] + header.trend()
+            signal = pywt.waverec(coeffs, header.wavelet, mode="periodization", axis=-1)
+    return header.frames(np.ascontiguousarray(signal, dtype=np.float32))
 
 
 def _apply_residual(frames: np.ndarray, flat: np.ndarray, values: np.ndarray, grid: float) -> None:
@@ -228,13 +253,14 @@ def encode(anim: Animation, tolerance: float = 1e-3, *, wavelet: str = "sym8", m
             else np.zeros((len(coded), 2, 3), np.int64))
     header = WvtHeader(anim.topology, np.asarray(anim.times, np.float64), coded, wavelet, levels, padded,
                        np.ones(levels + 1), tolerance, 0.0, 0.0, ends, trend_step, 0)
-    signal = np.zeros((padded, len(coded), 3), np.float32)
-    signal[:f] = x - header.trend()
+    header = replace(header, pred=header.predictors())
+    signal = np.zeros((len(coded), 3, padded), np.float32)
+    signal[:, :, :f] = (x - header.frames(signal)).transpose(1, 2, 0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        coeffs = (pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=0)
+        coeffs = (pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=-1)
                   if levels else [signal])
-    pred = header.predictors()
+    pred = header.pred
     sizes = {k: len(_encode_with_step(anim, header, pred, coeffs, x, tolerance * k, level=3))
              for k in _SEARCH_FACTORS}
     best = tolerance * min(sizes, key=sizes.get)
@@ -341,7 +367,8 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int) -> WvtHeader
     header = WvtHeader(topo, times, coded, wavelet, levels, padded, steps, tolerance, max_error, rms_error,
                        np.zeros((n_coded, 2, 3), np.int64), trend_step, n_chunks)
     res = _unpack_ints(cur, n_coded * 6, "trend ends").reshape(2, 3, n_coded).transpose(2, 0, 1)
-    return replace(header, ends=reconstruct(res, header.predictors()))
+    pred = header.predictors()
+    return replace(header, ends=reconstruct(res, pred), pred=pred)
 
 
 def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial: bool = False) -> Decoded:
@@ -365,7 +392,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
             bands = [None] * (header.levels + 1)
         elif tag == _BAND:
             cur = Cursor(raw, path, f"band {index}")
-            shape = (header.band_lengths()[index], len(header.coded), 3)
+            shape = (len(header.coded), 3, header.band_lengths()[index])
             bands[index] = _unpack_band(cur, shape, pred)
         elif tag == _RESIDUAL:
             residual = _parse_residual(Cursor(raw, path, "residual"), header)
