@@ -255,7 +255,7 @@ def encode(anim: Animation, tolerance: float = 1e-3, *, wavelet: str = "sym8", m
                        np.ones(levels + 1), tolerance, 0.0, 0.0, ends, trend_step, 0)
     header = replace(header, pred=header.predictors())
     signal = np.zeros((len(coded), 3, padded), np.float32)
-    signal[:, :, :f] = (x - header.frames(signal)).transpose(1, 2, 0)
+    signal[:, :, :f] = (x - header.frames(signal)).transpose(1, 2, 0)  # frames(zeros) = the trend alone
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         coeffs = (pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=-1)
@@ -264,23 +264,24 @@ def encode(anim: Animation, tolerance: float = 1e-3, *, wavelet: str = "sym8", m
     sizes = {k: len(_encode_with_step(anim, header, pred, coeffs, x, tolerance * k, level=3))
              for k in _SEARCH_FACTORS}
     best = tolerance * min(sizes, key=sizes.get)
-    data = _encode_with_step(anim, header, pred, coeffs, x, best, level=level)
-    decoded = decode(data).animation.positions
-    achieved = max_vertex_error(decoded, anim.positions)
-    if achieved > tolerance:  # cannot happen unless float32 rounding beat the 0.1 % grid margin
-        raise RuntimeError(f"internal error: decoded max error {achieved} exceeds tolerance {tolerance}")
-    return _restamp(data, achieved, rms_vertex_error(decoded, anim.positions), level)
+    for margin in (1e-3, 1e-2, 1e-1):  # tighten the residual layer until the real decoder meets the bound
+        data = _encode_with_step(anim, header, pred, coeffs, x, best, level=level, margin=margin)
+        decoded = decode(data).animation.positions
+        achieved = max_vertex_error(decoded, anim.positions)
+        if achieved <= tolerance:
+            return _restamp(data, achieved, rms_vertex_error(decoded, anim.positions), level)
+    raise RuntimeError(f"internal error: decoded max error {achieved} exceeds tolerance {tolerance}")
 
 
 def _encode_with_step(anim: Animation, header: WvtHeader, pred: Predictors, coeffs: list[np.ndarray],
-                      x: np.ndarray, step: float, *, level: int) -> bytes:
+                      x: np.ndarray, step: float, *, level: int, margin: float = 1e-3) -> bytes:
     """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance."""
     steps = np.full(header.levels + 1, step)
     bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
     approx = _synthesise(header, bands)
     miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
-    limit = header.tolerance * (1.0 - 1e-3)
+    limit = header.tolerance * (1.0 - margin)
     flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
     grid = 2.0 * limit / math.sqrt(3.0)
     err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
