@@ -251,3 +251,46 @@ def shear_buckling_cmd(
     if plot:
         result.plot(plot)
     _emit(result.figures(), as_json)
+
+
+@lab_app.command("fit")
+def fit_cmd(
+    measured: str = typer.Option(..., "--measured", help="Fabric TOML whose [measured.fast]/[measured.kes] "
+                                 "tables hold the values to reproduce."),
+    start: str = typer.Option("", "--start",
+                              help="Starting fabric (default: the measured file's own values)."),
+    out: str = typer.Option("", "-o", "--out", help="Write the fitted fabric TOML here."),
+    as_json: bool = typer.Option(False, "--json", help="Print parameters and residuals as JSON."),
+) -> None:
+    """Fit material parameters so that the rigs reproduce measured KES/FAST values."""
+    import dataclasses
+    import tomllib
+    from pathlib import Path
+
+    import tomli_w
+
+    from efabric.errors import ConfigError
+    from efabric.lab.fit import fit_material, targets_from_measured
+    from efabric.lab.library import MATERIAL_KEYS, fabric_from_dict, get_fabric, measured_values
+
+    try:
+        data = tomllib.loads(Path(measured).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read measurements: {exc}", path=measured) from exc
+    name = data.get("name", Path(measured).stem)
+    if start:
+        base = get_fabric(start).material()
+        rho = measured_values(data.get("measured", {})).get("areal_density", base.areal_density)
+        base = dataclasses.replace(base, name=name, areal_density=rho)
+    else:
+        base = fabric_from_dict(data, measured).material()
+    result = fit_material(base, targets_from_measured(data.get("measured", {})))
+    if out:
+        doc = {"name": name, "description": data.get("description", ""), "source": data.get("source", ""),
+               "provenance": f"fitted by `efabric lab fit` to {Path(measured).name}",
+               "values": {k: float(getattr(result.material, k)) for k in MATERIAL_KEYS},
+               "measured": data.get("measured", {})}
+        tmp = Path(out).with_suffix(".toml.part")
+        tmp.write_text(tomli_w.dumps(doc))
+        tmp.replace(out)
+    _emit(result.figures(), as_json)

@@ -124,14 +124,20 @@ def _from_feng(feng: dict[str, float]) -> dict[str, float]:
 CONVERTERS = {"kes": _from_kes, "fast": _from_fast, "feng": _from_feng}
 
 
-def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
-    """Build a Fabric from a parsed TOML document; raise MaterialError naming the missing item."""
-    name = data.get("name") or Path(path).stem
-    measured = {k: {kk: float(vv) for kk, vv in t.items()} for k, t in data.get("measured", {}).items()}
+def measured_values(measured: dict[str, dict[str, float]]) -> dict[str, float]:
+    """SI values converted from the measured tables (kes, fast, feng; later tables win)."""
     values: dict[str, float] = {}
     for system, table in measured.items():
         if system in CONVERTERS:
             values.update(CONVERTERS[system](table))
+    return values
+
+
+def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
+    """Build a Fabric from a parsed TOML document; raise MaterialError naming the missing item."""
+    name = data.get("name") or Path(path).stem
+    measured = {k: {kk: float(vv) for kk, vv in t.items()} for k, t in data.get("measured", {}).items()}
+    values = measured_values(measured)
     values.update({k: float(v) for k, v in data.get("values", {}).items()})
     assumed = tuple(k for k in DEFAULTS if k not in values)
     values = {**{k: DEFAULTS[k] for k in assumed}, **values}
