@@ -131,3 +131,13 @@ def test_lagged_terms_reach_the_same_backward_euler_step():
     a, b = full.step(state, 0.01), lagged.step(state, 0.01)
     assert np.abs(a.v - b.v).max() < 1e-6
     assert b.info["newton"] >= a.info["newton"]
+
+
+def test_cg_and_direct_solvers_agree():
+    model, x = hanging_sheet(6)
+    forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
+    state = model.state(x)
+    direct = ImplicitEuler(model, forces, newton_tol=1e-8, max_newton=40).step(state, 1 / 60)
+    cg = ImplicitEuler(model, forces, newton_tol=1e-8, max_newton=40, linear_solver="cg",
+                       cg_tol=1e-10).step(state, 1 / 60)
+    assert np.abs(direct.v - cg.v).max() < 1e-5
