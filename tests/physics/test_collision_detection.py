@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
+from numba import njit
 
 from efabric.physics.collision.body_kernels import nearest_surface, swept_contact
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
@@ -93,6 +94,37 @@ def test_ccd_with_a_moving_triangle():
     assert tri[0] == -1  # coming down, the point meets the back of the face: not a contact
 
 
+@njit(cache=True)
+def winding_numbers(points, V, tris):
+    """Generalised winding number of a closed mesh at each point (1 inside, 0 outside).
+
+    Sum of signed solid angles, Van Oosterom & Strackee (1983), divided by 4 pi.
+    """
+    out = np.zeros(points.shape[0])
+    for i in range(points.shape[0]):
+        total = 0.0
+        for k in range(tris.shape[0]):
+            a = V[tris[k, 0]] - points[i]
+            b = V[tris[k, 1]] - points[i]
+            c = V[tris[k, 2]] - points[i]
+            la, lb, lc = np.sqrt(a @ a), np.sqrt(b @ b), np.sqrt(c @ c)
+            num = a @ np.cross(b, c)
+            den = la * lb * lc + (a @ b) * lc + (b @ c) * la + (c @ a) * lb
+            total += 2.0 * np.arctan2(num, den)
+        out[i] = total / (4.0 * np.pi)
+    return out
+
+
+def test_count_inside_matches_the_winding_number_on_the_avatar():
+    from efabric.avatar.parametric import default_avatar
+
+    a = default_avatar()
+    pts = RNG.uniform(a.vertices.min(axis=0), a.vertices.max(axis=0), (300, 3))
+    reference = winding_numbers(pts, a.vertices, a.faces) > 0.5
+    assert 0 < reference.sum() < len(pts)
+    assert count_inside(pts, a.vertices, a.faces) == int(reference.sum())
+
+
 def test_count_inside_sphere():
     v, f = sphere()
     pts = RNG.uniform(-0.3, 0.3, (2000, 3))
@@ -105,6 +137,9 @@ def test_intersecting_triangle_pairs():
     p2, tris = rectangle_mesh(1.0, 1.0, 8, 8)
     flat = np.column_stack([p2, np.zeros(len(p2))])
     assert count_intersecting_triangle_pairs(flat, tris) == 0
+    theta = 2 * np.pi * p2[:, 0] * 8 / 9  # a curved open tube: edges lie in neighbours' planes
+    tube = np.column_stack([0.15 * np.cos(theta), 0.12 * np.sin(theta), p2[:, 1]])
+    assert count_intersecting_triangle_pairs(tube, tris) == 0
     crossed = np.column_stack([p2[:, 0], np.full(len(p2), 0.5), p2[:, 1] - 0.5])
     both = np.concatenate([flat, crossed])
     pairs = count_intersecting_triangle_pairs(both, np.concatenate([tris, tris + len(p2)]))

@@ -10,36 +10,69 @@ from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 
 
 @njit(cache=True)
-def winding_numbers(points, V, tris):
-    """Generalised winding number of a closed mesh at each point (1 inside, 0 outside).
-
-    Sum of signed solid angles, Van Oosterom & Strackee (1983), divided by 4 pi.
-    """
-    out = np.zeros(points.shape[0])
-    for i in range(points.shape[0]):
-        total = 0.0
+def _crossing_parity(points, V, tris, cell):
+    """Inside flags by the parity of crossings of the ray +x from each point; the triangles are
+    binned by their (y, z) boxes on a 2D grid so each ray tests only its own cell's triangles."""
+    ymin, zmin = V[:, 1].min(), V[:, 2].min()
+    ny = int((V[:, 1].max() - ymin) / cell) + 1
+    nz = int((V[:, 2].max() - zmin) / cell) + 1
+    count = np.zeros(ny * nz + 1, dtype=np.int64)
+    for pass_ in range(2):
+        if pass_ == 1:
+            start = np.cumsum(count)
+            items = np.empty(start[-1], dtype=np.int64)
+            fill = start[:-1].copy()
         for k in range(tris.shape[0]):
-            a = V[tris[k, 0]] - points[i]
-            b = V[tris[k, 1]] - points[i]
-            c = V[tris[k, 2]] - points[i]
-            la, lb, lc = np.sqrt(a @ a), np.sqrt(b @ b), np.sqrt(c @ c)
-            num = a @ np.cross(b, c)
-            den = la * lb * lc + (a @ b) * lc + (b @ c) * la + (c @ a) * lb
-            total += 2.0 * np.arctan2(num, den)
-        out[i] = total / (4.0 * np.pi)
-    return out
+            t = V[tris[k]]
+            y0, y1 = int((t[:, 1].min() - ymin) / cell), int((t[:, 1].max() - ymin) / cell)
+            z0, z1 = int((t[:, 2].min() - zmin) / cell), int((t[:, 2].max() - zmin) / cell)
+            for iy in range(y0, y1 + 1):
+                for iz in range(z0, z1 + 1):
+                    if pass_ == 0:
+                        count[iy * nz + iz + 1] += 1
+                    else:
+                        items[fill[iy * nz + iz]] = k
+                        fill[iy * nz + iz] += 1
+    inside = np.zeros(points.shape[0], dtype=np.bool_)
+    for i in range(points.shape[0]):
+        p = points[i]
+        iy, iz = int((p[1] - ymin) / cell), int((p[2] - zmin) / cell)
+        if iy < 0 or iz < 0 or iy >= ny or iz >= nz:
+            continue
+        h = iy * nz + iz
+        crossings = 0
+        for j in range(start[h], start[h + 1]):
+            t = V[tris[items[j]]]
+            # barycentric weights of (p.y, p.z) in the projected triangle
+            d = (t[1, 1] - t[0, 1]) * (t[2, 2] - t[0, 2]) - (t[2, 1] - t[0, 1]) * (t[1, 2] - t[0, 2])
+            if d == 0.0:
+                continue
+            u = ((p[1] - t[0, 1]) * (t[2, 2] - t[0, 2]) - (t[2, 1] - t[0, 1]) * (p[2] - t[0, 2])) / d
+            w = ((t[1, 1] - t[0, 1]) * (p[2] - t[0, 2]) - (p[1] - t[0, 1]) * (t[1, 2] - t[0, 2])) / d
+            if u < 0.0 or w < 0.0 or u + w > 1.0:
+                continue
+            if t[0, 0] + u * (t[1, 0] - t[0, 0]) + w * (t[2, 0] - t[0, 0]) > p[0]:
+                crossings += 1
+        inside[i] = crossings % 2 == 1
+    return inside
+
+
+# a fixed generic rotation so that rays seldom graze edges or vertices of axis-aligned meshes
+_TILT = np.linalg.qr(np.random.default_rng(12345).normal(size=(3, 3)))[0]
 
 
 def count_inside(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray) -> int:
-    """How many points lie inside the closed body (winding number above 1/2)."""
+    """How many points lie inside the closed body (ray-crossing parity, the winding number of a
+    closed mesh); points outside its bounding box are outside."""
     p = np.ascontiguousarray(points, dtype=float)
     lo, hi = body_vertices.min(axis=0), body_vertices.max(axis=0)
     box = np.all((p >= lo) & (p <= hi), axis=1)
     if not box.any():
         return 0
-    w = winding_numbers(p[box], np.ascontiguousarray(body_vertices, dtype=float),
-                        np.ascontiguousarray(body_faces, dtype=np.int64))
-    return int(np.sum(w > 0.5))
+    v = np.ascontiguousarray(body_vertices @ _TILT, dtype=float)
+    tris = np.ascontiguousarray(body_faces, dtype=np.int64)
+    edge = np.linalg.norm(v[tris[:, 1]] - v[tris[:, 0]], axis=1).mean()
+    return int(_crossing_parity(np.ascontiguousarray(p[box] @ _TILT), v, tris, 2.0 * edge).sum())
 
 
 @njit(cache=True)

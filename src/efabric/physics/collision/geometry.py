@@ -106,13 +106,15 @@ def mesh_normals(
 
 @njit(cache=True)
 def segment_hits_triangle(p, q, a, b, c) -> bool:
-    """Does the closed segment pq cross triangle abc (Moller-Trumbore, edges inclusive)?"""
+    """Does the closed segment pq cross triangle abc (Moller-Trumbore, edges inclusive)?
+
+    A segment (nearly) in the triangle's plane touches rather than crosses it: not counted."""
     e1 = b - a
     e2 = c - a
     d = q - p
     h = np.cross(d, e2)
     det = e1 @ h
-    if abs(det) < 1e-300:
+    if abs(det) <= 1e-9 * np.sqrt((e1 @ e1) * (e2 @ e2) * (d @ d)):
         return False
     inv = 1.0 / det
     s = p - a

@@ -11,7 +11,8 @@ from efabric.physics.collision.spatial_hash import query_box
 
 @njit(cache=True)
 def vf_proximity(x, tris, lo, hi, cell, start, items, radius):
-    """Vertex-triangle pairs closer than `radius` (vertex not a corner of the triangle):
+    """Vertex-triangle pairs closer than `radius`, the vertex above or below the triangle (not a
+    corner of it, not beside it within the same surface):
     vertex, triangle, weights (k, 3), distance, unit direction from the triangle to the vertex."""
     pv, pt, pw, pd, pn = _lists()
     stamp = np.full(tris.shape[0], -1, dtype=np.int64)
@@ -29,11 +30,11 @@ def vf_proximity(x, tris, lo, hi, cell, start, items, radius):
             d = np.sqrt(((p - q) ** 2).sum())
             if d >= radius:
                 continue
-            if d > 1e-12:
-                n = (p - q) / d
-            else:
-                n = np.cross(b - a, c - a)
-                n = n / np.sqrt((n * n).sum())
+            fn = np.cross(b - a, c - a)
+            fn = fn / np.sqrt((fn * fn).sum())
+            n = (p - q) / d if d > 1e-12 else fn
+            if abs(n @ fn) < 0.5:
+                continue  # beside the triangle in its own surface (a neighbour), not a layer above it
             pv.append(i)
             pt.append(k)
             pw.append(np.array([wa, wb, wc]))
