@@ -81,7 +81,7 @@ def test_two_sheets_dropped_on_a_box_stay_layered():
     solver = implicit.ImplicitEuler(model, forces, max_newton=30)
     state = model.state(x)
     for _ in range(45):
-        state = solver.step(state, DT, None, CollisionSet([body, self_col]))
+        state = solver.step(state, DT, None, CollisionSet([self_col, body]))
         assert count_intersecting_triangle_pairs(state.x, model.triangles) == 0
     gap = state.x[n:, 2] - state.x[:n, 2]  # same grid positions in both sheets
     assert np.all(gap > 0.9 * THICK)
