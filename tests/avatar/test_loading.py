@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from efabric.avatar.body import AvatarError
 from efabric.avatar.loading import guess_units, load_avatar
@@ -99,3 +101,26 @@ def test_makehuman_bodies_load(real_data):
     assert a.n_triangles == 734 and {"waist", "hip", "bust", "neck"} <= set(a.landmarks)
     with pytest.raises(AvatarError, match="not closed"):  # the base mesh carries open helper geometry
         load_avatar(folder / "base.obj")
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10_000), suffix=st.sampled_from([".obj", ".ply", ".stl", ".glb"]),
+       units=st.sampled_from(["m", "cm", "mm"]), flip=st.booleans())
+def test_any_closed_mesh_round_trips_in_any_format_and_unit(tmp_path, seed, suffix, units, flip):
+    """A random closed body (convex hull of random points, 1.5 m tall) comes back in metres, z up,
+    outward, with its volume, whatever the format, unit and winding it was written with."""
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(60, 3)) * [0.15, 0.1, 0.4]
+    hull = trimesh.convex.convex_hull(pts)
+    hull.apply_scale(1.5 / np.ptp(hull.vertices[:, 2]))
+    volume = hull.volume
+    if flip:
+        hull.invert()
+    hull.apply_scale({"m": 1.0, "cm": 100.0, "mm": 1000.0}[units])
+    path = tmp_path / f"b{seed}{suffix}"
+    hull.export(path)
+    a = load_avatar(path, up="z")
+    assert np.isclose(a.height, 1.5, rtol=1e-5)
+    assert a.info["units_guessed"] == units
+    assert np.isclose(trimesh.Trimesh(a.vertices, a.faces).volume, volume, rtol=1e-4)
+    assert bool(a.info.get("inverted")) == flip
