@@ -38,17 +38,17 @@ class ImplicitEuler:
     """Backward Euler stepper for a ClothModel and its force terms.
 
     newton_tol: stop when the mass-weighted RMS of the velocity residual M^-1 S R is below it
-    (m/s); max_newton: Newton
-    iterations before the step is halved (at most max_halvings times, then SolverDivergence);
-    linear_solver "direct" (SuperLU) or "cg" (block-Jacobi preconditioned CG; needs a
-    positive-definite system, i.e. projected/PSD force Jacobians). The direct factorisation is
-    kept across iterations and steps of the same dt and constraints (a chord Newton method) and
-    refreshed, with a new Jacobian, whenever an update shrinks by less than half or a line search
-    fails; info["factorizations"] counts them. strict=False accepts a step whose residual fell but
-    did not reach newton_tol in max_newton iterations (an inexact Newton step, counted in
-    info["unconverged"]) instead of halving it. `lagged` terms enter the residual (the step stays
-    backward Euler) but not the Newton matrix: for weak, wide-stencil terms such as the bending
-    of a light fabric, whose Jacobian would triple the factorisation's fill.
+    (m/s). max_newton: Newton iterations before the step is halved (at most max_halvings times,
+    then SolverDivergence). linear_solver: "direct" (SuperLU) or "cg" (block-Jacobi
+    preconditioned CG; needs a positive-definite system, i.e. projected/PSD force Jacobians).
+    The direct factorisation is kept across iterations and steps of the same dt and constraints
+    (a chord Newton method) and refreshed, with a new Jacobian, whenever an iteration leaves more
+    than `refresh` times the squared residual or its line search fails (info["factorizations"]).
+    strict=False accepts a step whose residual fell but did not reach newton_tol in max_newton
+    iterations (an inexact Newton step, counted in info["unconverged"]) instead of halving it.
+    `lagged` terms enter the residual (the step stays backward Euler) but not the Newton matrix:
+    for weak, wide-stencil terms such as the bending of a light fabric, whose Jacobian would
+    triple the factorisation's fill.
     """
 
     def __init__(
@@ -63,12 +63,14 @@ class ImplicitEuler:
         cg_tol: float = 1e-6,
         strict: bool = True,
         lagged: Sequence[ForceTerm] = (),
+        refresh: float = 0.25,
     ):
         if linear_solver not in ("direct", "cg"):
             raise ValueError(f"unknown linear solver {linear_solver!r}")
         self.model = model
         self.forces = list(forces)
         self.lagged = list(lagged)
+        self.refresh = refresh
         self.newton_tol = newton_tol
         self.max_newton = max_newton
         self.max_halvings = max_halvings
@@ -160,7 +162,7 @@ class ImplicitEuler:
                 if merit_t < merit or alpha < 1.0 / 16:
                     break
                 alpha *= 0.5
-            if merit_t > 0.25 * merit and not fresh:
+            if merit_t > self.refresh * merit and not fresh:
                 solve = None  # the reused factorisation no longer contracts well: refresh it
             if merit_t < merit:
                 dv, res, r, merit = trial, res_t, r_t, merit_t
