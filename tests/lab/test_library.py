@@ -68,6 +68,9 @@ def test_kes_and_fast_measurements_convert():
     assert f.values["bending_warp"] == pytest.approx(9.80665e-6)
     assert f.values["stretch_warp"] == pytest.approx(490.33 / 0.05, rel=1e-4)
     assert f.values["shear"] == pytest.approx(61.5)  # FAST table converted after KES: later wins
+    kes = {"B_warp": 0.1, "B_weft": 0.1, "W": 20.0, "G": 1.0}
+    k = fabric_from_dict({"name": "k", "measured": {"kes": kes}})
+    assert k.values["shear"] == pytest.approx(56.19 - 9.81, abs=0.01)  # tension share removed
     assert "stretch_weft" in f.assumed and "bending_bias" in f.assumed
     g = fabric_from_dict({"name": "w", "measured": {"fast": {"W": 168.0, "c_warp": 15.0, "c_weft": 14.5}}})
     assert g.values["bending_warp"] == pytest.approx(5.56e-6, rel=1e-3)

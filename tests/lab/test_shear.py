@@ -29,6 +29,6 @@ def test_shear_cli_json(tmp_path):
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
-    assert out["G_kes_gf_cm_deg"] == pytest.approx(0.75, rel=0.03)
+    assert out["G_kes_gf_cm_deg"] == pytest.approx(0.575, rel=0.03)  # the fabric's measured KES G
     assert len(out["shear_angle_deg"]) == len(out["shear_force_N_m"])
     assert png.stat().st_size > 1000

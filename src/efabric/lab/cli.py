@@ -294,3 +294,36 @@ def fit_cmd(
         tmp.write_text(tomli_w.dumps(doc))
         tmp.replace(out)
     _emit(result.figures(), as_json)
+
+
+@lab_app.command("cusick")
+def cusick_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    diameter: float = typer.Option(0.30, "--diameter", help="Specimen diameter, m (0.24, 0.30 or 0.36)."),
+    h: float = typer.Option(0.015, "--mesh-size", help="Mesh edge length, m."),
+    seed: int = typer.Option(0, help="Seed of the symmetry-breaking perturbation."),
+    plot: str = typer.Option("", "--plot", help="Write the top-view PNG here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+) -> None:
+    """Cusick drape test (BS 5058 / ISO 9073-9): drape coefficient, nodes, top view."""
+    from efabric.lab.cusick import cusick_test
+
+    result = cusick_test(_material(material), specimen_diameter=diameter, h=h, seed=seed)
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)
+
+
+@lab_app.command("report")
+def report_cmd(
+    material: str = typer.Option(..., "--material", "-m", help=MATERIAL_HELP),
+    out: str = typer.Option(..., "-o", "--out", help="Folder for report.md and its plots."),
+    h: float = typer.Option(0.015, "--mesh-size", help="Cusick mesh edge length, m."),
+    as_json: bool = typer.Option(False, "--json", help="Print the table and runtimes as JSON."),
+) -> None:
+    """Run every rig on a fabric and write a Markdown report comparing simulated and measured values."""
+    from efabric.lab.library import get_fabric
+    from efabric.lab.report import write_report
+
+    summary = write_report(get_fabric(material), out, h)
+    _emit(summary if as_json else {"report": summary["report"]}, as_json)

@@ -33,6 +33,7 @@ MATERIAL_KEYS = (
 )
 DIRECTIONS = ("warp", "weft", "bias")
 KES_FORCE_MAX = cv.gf_per_cm_to_n_per_m(500.0)  # KES-FB1 maximum load F_m, N/m
+KES_SHEAR_TENSION = cv.gf_per_cm_to_n_per_m(10.0)  # KES-FB1 shear clamp tension, N/m
 FAST_FORCE_E100 = cv.gf_per_cm_to_n_per_m(100.0)  # FAST-3 E100 load, N/m
 
 
@@ -86,7 +87,9 @@ def _from_kes(kes: dict[str, float]) -> dict[str, float]:
     if "T" in kes:
         out["thickness"] = kes["T"] * 1e-3
     if "G" in kes:
-        out["shear"] = cv.kes_shear_to_si(kes["G"])
+        # The instrument's force includes the clamp tension's share, F = (G12 h + T) tan(phi)
+        # (lab/shear.py), so the membrane modulus is the converted slope minus T.
+        out["shear"] = cv.kes_shear_to_si(kes["G"]) - KES_SHEAR_TENSION
     for d in ("warp", "weft"):
         if f"B_{d}" in kes:
             out[f"bending_{d}"] = cv.kes_bending_to_si(kes[f"B_{d}"])

@@ -1,0 +1,169 @@
+"""Cusick drape test (BS 5058 / ISO 9073-9): a 30 cm disc of fabric on an 18 cm support disc.
+
+The specimen is clamped flat on the support disc, given a small random vertical perturbation
+(to break the axial symmetry) and relaxed under gravity with damped backward Euler on a copy of
+the material whose stretch stiffness is lowered to `relax_stretch` N/m (so that the folds form
+in few, cheap steps; shear and bending are the fabric's); the static solver then polishes the
+drape to equilibrium with the real material. DC = (A_s - A_d)/(A_D - A_d) x 100 from the
+union of the projected triangles (rasterised), nodes = lobes of the projected rim radius r(phi)
+(physics-validation.md section 3.4). No collisions: the fabric is assumed not to touch the pedestal or itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from scipy.signal import find_peaks
+
+from efabric.errors import SolverDivergence
+from efabric.lab.conversions import STANDARD_GRAVITY
+from efabric.lab.rig import equilibrium, fixed_constraints, lift
+from efabric.lab.specimens import disc_mesh
+from efabric.physics.constraints import VertexConstraints
+from efabric.physics.forces.bending import BendingForce
+from efabric.physics.forces.loads import Gravity, MassDamping
+from efabric.physics.forces.membrane import MembraneForce
+from efabric.physics.material import Material
+from efabric.physics.model import State, build_cloth_model
+from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+
+DISC_DIAMETER = 0.18  # m
+SPECIMEN_DIAMETERS = (0.24, 0.30, 0.36)  # m, Cusick's three sizes; 30 cm is the standard
+
+
+@njit(cache=True)
+def _raster(xy, tris, x0, y0, pixel, n):
+    """Mark the pixels (n x n from (x0, y0), size `pixel`) whose centres lie in any triangle."""
+    grid = np.zeros((n, n), dtype=np.bool_)
+    for t in range(tris.shape[0]):
+        ax, ay = xy[tris[t, 0]]
+        bx, by = xy[tris[t, 1]]
+        cx, cy = xy[tris[t, 2]]
+        det = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+        if abs(det) < 1e-300:
+            continue
+        i0 = max(int((min(ax, bx, cx) - x0) / pixel), 0)
+        i1 = min(int((max(ax, bx, cx) - x0) / pixel) + 1, n - 1)
+        j0 = max(int((min(ay, by, cy) - y0) / pixel), 0)
+        j1 = min(int((max(ay, by, cy) - y0) / pixel) + 1, n - 1)
+        for i in range(i0, i1 + 1):
+            px = x0 + (i + 0.5) * pixel
+            for j in range(j0, j1 + 1):
+                py = y0 + (j + 0.5) * pixel
+                l1 = ((bx - px) * (cy - py) - (cx - px) * (by - py)) / det
+                l2 = ((cx - px) * (ay - py) - (ax - px) * (cy - py)) / det
+                if l1 >= 0 and l2 >= 0 and l1 + l2 <= 1:
+                    grid[i, j] = True
+    return grid
+
+
+def shadow_area(x: np.ndarray, triangles: np.ndarray, extent: float, pixel: float = 5e-4) -> float:
+    """Area (m^2) of the union of the triangles projected on the xy plane, within |x|,|y| <= extent."""
+    n = int(np.ceil(2 * extent / pixel))
+    xy, tris = np.ascontiguousarray(x[:, :2]), np.ascontiguousarray(triangles)
+    grid = _raster(xy, tris, -extent, -extent, pixel, n)
+    return float(grid.sum()) * pixel * pixel
+
+
+def count_nodes(x: np.ndarray, rim: np.ndarray, min_prominence: float = 2e-3) -> tuple[int, np.ndarray]:
+    """Lobes of the projected rim: peaks of r(phi) on 720 angles (periodic), and the r(phi) samples."""
+    p = x[rim, :2]
+    phi = np.arctan2(p[:, 1], p[:, 0])
+    r = np.hypot(p[:, 0], p[:, 1])
+    order = np.argsort(phi)
+    grid = np.linspace(-np.pi, np.pi, 720, endpoint=False)
+    rr = np.interp(grid, phi[order], r[order], period=2 * np.pi)
+    prominence = max(min_prominence, 0.1 * float(np.ptp(rr)))
+    tiled = np.concatenate([rr, rr, rr])
+    peaks, _ = find_peaks(tiled, prominence=prominence)
+    inside = (peaks >= len(rr)) & (peaks < 2 * len(rr))
+    return int(np.count_nonzero(inside)), rr
+
+
+@dataclass
+class CusickResult:
+    """Cusick figures and the final shape."""
+
+    drape_coefficient: float
+    nodes: int
+    specimen_diameter_m: float
+    disc_diameter_m: float
+    static_converged: bool
+    vertices: int
+    positions: np.ndarray = field(repr=False)
+    triangles: np.ndarray = field(repr=False)
+    rim_radius: np.ndarray = field(repr=False)
+
+    def figures(self) -> dict:
+        return {"drape_coefficient": self.drape_coefficient, "nodes": self.nodes,
+                "specimen_diameter_m": self.specimen_diameter_m, "disc_diameter_m": self.disc_diameter_m,
+                "static_converged": self.static_converged, "vertices": self.vertices}
+
+    def plot(self, path: str) -> None:
+        """Top view: the shadow, the support disc and the flat specimen outline."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.collections import PolyCollection
+
+        fig, ax = plt.subplots(figsize=(5, 5))
+        polys = self.positions[self.triangles][:, :, :2] * 100
+        ax.add_collection(PolyCollection(polys, facecolors="0.35", edgecolors="none"))
+        t = np.linspace(0, 2 * np.pi, 200)
+        for d, style in ((self.disc_diameter_m, "w-"), (self.specimen_diameter_m, "k--")):
+            ax.plot(50 * d * np.cos(t), 50 * d * np.sin(t), style, lw=1)
+        lim = 55 * self.specimen_diameter_m
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.set_title(f"Cusick drape: DC = {self.drape_coefficient:.1f} %, {self.nodes} nodes")
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+        plt.close(fig)
+
+
+def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,
+                h: float = 0.015, seed: int = 0, perturbation: float = 1e-3, relax_time: float = 1.5,
+                dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0) -> CusickResult:
+    """Drape a disc specimen (mesh size h, m) on the support disc and measure DC and nodes."""
+    R, rd = 0.5 * specimen_diameter, 0.5 * disc_diameter
+    p2, tris = disc_mesh(R, rd, h)
+    r = np.hypot(p2[:, 0], p2[:, 1])
+    held = np.flatnonzero(r <= rd * (1 + 1e-9))
+    rim = np.flatnonzero(r >= R * (1 - 1e-9))
+    free = r > rd * (1 + 1e-9)
+    x0 = lift(p2)
+    rng = np.random.default_rng(seed)
+    x0[free, 2] += perturbation * rng.standard_normal(int(free.sum())) * (r[free] - rd) / (R - rd)
+    soft = dataclasses.replace(material, stretch_warp=min(material.stretch_warp, relax_stretch),
+                               stretch_weft=min(material.stretch_weft, relax_stretch))
+    relax = build_cloth_model(p2, tris, soft)
+    gravity = Gravity(relax, (0.0, 0.0, -STANDARD_GRAVITY))
+    dynamic = [MembraneForce(relax, projected=True), BendingForce(relax, psd=True), gravity,
+               MassDamping(relax, damping)]
+    cons = VertexConstraints.free(relax.n_vertices)
+    cons.fix(held)
+    state = simulate(ImplicitEuler(relax, dynamic, max_newton=20), State(x0, np.zeros_like(x0)),
+                     relax_time, dt, constraints=cons)
+    model = build_cloth_model(p2, tris, material)
+    weight = STANDARD_GRAVITY * model.mass.sum()
+    try:
+        x = equilibrium(model, [MembraneForce(model), BendingForce(model)], state.x,
+                        fixed_constraints(model.n_vertices, held), loads=[gravity], force_scale=weight,
+                        what="Cusick drape", max_iter=150)
+        converged = True
+    except SolverDivergence:
+        x, converged = state.x, False
+    if not np.all(np.isfinite(x)):
+        raise SolverDivergence("Cusick drape: non-finite positions")
+    a_s = shadow_area(x, model.triangles, R * 1.02)
+    a_d, a_big = np.pi * rd**2, np.pi * R**2
+    dc = 100.0 * (a_s - a_d) / (a_big - a_d)
+    nodes, rr = count_nodes(x, rim)
+    return CusickResult(float(dc), nodes, specimen_diameter, disc_diameter, converged, model.n_vertices,
+                        x, model.triangles, rr)

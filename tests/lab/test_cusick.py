@@ -1,0 +1,69 @@
+"""Cusick drape: shadow area and node counting invariants; robustness and trend (slow)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+from typer.testing import CliRunner
+
+from efabric.cli import app
+from efabric.lab.cusick import count_nodes, cusick_test, shadow_area
+from efabric.lab.library import library
+from efabric.lab.rig import lift
+from efabric.lab.specimens import disc_mesh
+from efabric.patterns.pieces import polygon_area
+
+
+def test_shadow_of_the_flat_specimen_is_its_area():
+    p2, tris = disc_mesh(0.15, 0.09, 0.02)
+    rim = np.flatnonzero(np.hypot(*p2.T) > 0.15 * (1 - 1e-9))
+    rim = rim[np.argsort(np.arctan2(p2[rim, 1], p2[rim, 0]))]
+    assert shadow_area(lift(p2), tris, 0.16, pixel=2.5e-4) == pytest.approx(polygon_area(p2[rim]), rel=2e-3)
+    # Hanging straight down at the disc edge, the annulus casts no shadow beyond the disc.
+    r = np.hypot(*p2.T)
+    x = lift(p2)
+    out = r > 0.09
+    x[out, :2] *= (0.09 / r[out])[:, None]
+    x[out, 2] = -(r[out] - 0.09)
+    assert shadow_area(x, tris, 0.16, pixel=2.5e-4) == pytest.approx(np.pi * 0.09**2, rel=0.01)
+
+
+@pytest.mark.parametrize("n", [4, 7, 11])
+def test_count_nodes_of_a_lobed_rim(n):
+    phi = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    r = 0.12 + 0.01 * np.cos(n * phi + 0.3) + 0.001 * np.cos(3 * n * phi)
+    x = np.column_stack([r * np.cos(phi), r * np.sin(phi), np.zeros_like(phi)])
+    assert count_nodes(x, np.arange(len(phi)))[0] == n
+
+
+@pytest.mark.slow
+def test_drape_coefficient_robust_to_the_perturbation():
+    m = library()["feng-l207"].material()
+    dcs = [cusick_test(m, h=0.015, seed=s).drape_coefficient for s in range(5)]
+    assert max(dcs) - min(dcs) <= 3.0
+    assert 15 < np.mean(dcs) < 95
+
+
+@pytest.mark.slow
+def test_drape_coefficient_grows_with_bending_length():
+    fabrics = [f for f in library().values() if f.category == "feng2022"]
+    fabrics.sort(key=lambda f: f.bending_length())
+    pick = [fabrics[i] for i in np.linspace(0, len(fabrics) - 1, 6).round().astype(int)]
+    c = [np.sqrt(f.bending_length("warp") * f.bending_length("weft")) for f in pick]
+    dc = [cusick_test(f.material(), h=0.02).drape_coefficient for f in pick]
+    assert spearmanr(c, dc).statistic >= 0.9
+    assert all(15 < d < 95 for d in dc)
+
+
+def test_cusick_cli_json(tmp_path):
+    png = tmp_path / "top.png"
+    args = ["lab", "cusick", "-m", "wang-royal-target", "--mesh-size", "0.03", "--json", "--plot", str(png)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.output)
+    assert {"drape_coefficient", "nodes", "specimen_diameter_m", "disc_diameter_m"} <= out.keys()
+    assert 0 < out["drape_coefficient"] <= 100 and out["disc_diameter_m"] == 0.18
+    assert png.stat().st_size > 1000
