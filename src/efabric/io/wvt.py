@@ -160,17 +160,38 @@ def _pack_band(q: np.ndarray, pred: Predictors) -> bytes:
     return _pack_ints(res.transpose(1, 2, 0))
 
 
-def _unpack_band(cur: Cursor, shape: tuple[int, int, int], pred: Predictors) -> np.ndarray:
+def _unpack_band(cur: Cursor, shape: tuple[int, int, int], pred: Predictors, step: float) -> np.ndarray:
+    """Packed band -> dequantised coefficients (n_coded, 3, length) float32."""
     n, _, length = shape
-    res = _unpack_ints(cur, math.prod(shape), "coefficients").reshape(3, length, n).transpose(2, 0, 1)
-    return reconstruct(res, pred)
+    res = _unpack_ints(cur, math.prod(shape), "coefficients")
+    return _predict_dequantise(res, n, length, pred.order, pred.a, pred.b, pred.c, np.float32(step))
+
+
+@njit(cache=True)
+def _predict_dequantise(res, n, length, order, a, b, c, step):  # pragma: no cover - compiled
+    """Undo the parallelogram prediction of a (3, length, n) residual block and scale by the step."""
+    work = np.zeros((n + 1, 3 * length), np.int64)
+    out = np.empty((n, 3, length), np.float32)
+    for v in order:
+        av, bv, cv = a[v], b[v], c[v]
+        for i in range(3):
+            for j in range(length):
+                k = i * length + j
+                q = res[k * n + v] + work[av, k] + work[bv, k] - work[cv, k]
+                work[v, k] = q
+                out[v, i, j] = np.float32(q) * step
+    return out
+
+
+def _dequantise(bands: list[np.ndarray], steps: np.ndarray) -> list[np.ndarray]:
+    return [q.astype(np.float32) * np.float32(s) for q, s in zip(bands, steps, strict=True)]
 
 
 def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray:
-    """Frames (F, n_coded, 3) float32 from quantised bands (n_coded, 3, length); a missing band is zero."""
+    """Frames (F, n_coded, 3) float32 from dequantised bands (n_coded, 3, length); a missing band is zero."""
     n = len(header.coded)
-    coeffs = [np.zeros((n, 3, length), np.float32) if q is None else q.astype(np.float32) * np.float32(s)
-              for q, s, length in zip(bands, header.band_steps, header.band_lengths(), strict=True)]
+    coeffs = [np.zeros((n, 3, length), np.float32) if c is None else c
+              for c, length in zip(bands, header.band_lengths(), strict=True)]
     if header.levels == 0:
         signal = coeffs[0]
     else:
@@ -279,7 +300,7 @@ def _encode_with_step(anim: Animation, header: WvtHeader, pred: Predictors, coef
     steps = np.full(header.levels + 1, step)
     bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
-    approx = _synthesise(header, bands)
+    approx = _synthesise(header, _dequantise(bands, steps))
     miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
     limit = header.tolerance * (1.0 - margin)
     flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
@@ -394,7 +415,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
         elif tag == _BAND:
             cur = Cursor(raw, path, f"band {index}")
             shape = (len(header.coded), 3, header.band_lengths()[index])
-            bands[index] = _unpack_band(cur, shape, pred)
+            bands[index] = _unpack_band(cur, shape, pred, header.band_steps[index])
         elif tag == _RESIDUAL:
             residual = _parse_residual(Cursor(raw, path, "residual"), header)
         else:
