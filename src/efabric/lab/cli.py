@@ -18,6 +18,13 @@ def _emit(figures: dict, as_json: bool) -> None:
             typer.echo(f"{key}: {value}")
 
 
+def _finish(result, plot: str, as_json: bool) -> None:
+    """Write a rig result's plot if asked, then print its figures."""
+    if plot:
+        result.plot(plot)
+    _emit(result.figures(), as_json)
+
+
 @lab_app.command("library")
 def library_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the library as JSON."),
@@ -145,9 +152,7 @@ def bending_length_cmd(
     from efabric.lab.bending_length import bending_length_test
 
     result = bending_length_test(_material(material), angle)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("pure-bending")
@@ -162,9 +167,7 @@ def pure_bending_cmd(
     from efabric.lab.pure_bending import pure_bending_test
 
     result = pure_bending_test(_material(material, nonlinear), angle)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("cantilever")
@@ -214,9 +217,7 @@ def shear_cmd(
     from efabric.lab.shear import shear_test
 
     result = shear_test(_material(material), angle)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("buckling")
@@ -232,9 +233,7 @@ def buckling_cmd(
     from efabric.lab.buckling import compression_buckling
 
     result = compression_buckling(_material(material), case, angle, length=length)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("shear-buckling")
@@ -248,9 +247,7 @@ def shear_buckling_cmd(
     from efabric.lab.buckling import shear_buckling
 
     result = shear_buckling(_material(material), angle)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("fit")
@@ -309,9 +306,7 @@ def cusick_cmd(
     from efabric.lab.cusick import cusick_test
 
     result = cusick_test(_material(material), specimen_diameter=diameter, h=h, seed=seed)
-    if plot:
-        result.plot(plot)
-    _emit(result.figures(), as_json)
+    _finish(result, plot, as_json)
 
 
 @lab_app.command("report")
