@@ -48,6 +48,15 @@ def test_drape_coefficient_robust_to_the_perturbation():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="DC is not mesh-converged: feng-l207 gives 52.6/61.3/68.1 % at "
+                   "h = 3/1.5/0.75 cm (docs/lab.md)")
+def test_drape_coefficient_stable_under_mesh_refinement():
+    m = library()["feng-l207"].material()
+    coarse, fine = (cusick_test(m, h=h).drape_coefficient for h in (0.03, 0.015))
+    assert abs(fine - coarse) <= 2.0
+
+
+@pytest.mark.slow
 def test_drape_coefficient_grows_with_bending_length():
     fabrics = [f for f in library().values() if f.category == "feng2022"]
     fabrics.sort(key=lambda f: f.bending_length())
