@@ -20,7 +20,8 @@ from scipy.optimize import brentq
 
 from efabric.errors import SolverDivergence
 from efabric.lab.conversions import STANDARD_GRAVITY
-from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, fixed_constraints, lift
+from efabric.lab.figures import save_figure
+from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, figure_axes, fixed_constraints, lift
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.material import Material
 from efabric.physics.model import build_cloth_model
@@ -84,12 +85,7 @@ class BendingLengthResult:
 
     def plot(self, path: str) -> None:
         """Side view of the hanging strip with the 41.5 deg line."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig, ax = figure_axes((5, 4))
         x = self.positions
         ax.plot(x[:, 0] * 100, x[:, 2] * 100, ".", ms=2, label="strip (simulated)")
         o = self.overhang_m * 100
@@ -101,8 +97,7 @@ class BendingLengthResult:
         ax.set_ylabel("z (cm)")
         ax.set_title(f"ASTM D1388: c = {self.bending_length_m * 100:.3f} cm at {self.angle_deg:g} deg")
         ax.legend(fontsize=7)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 def _hang(material: Material, p2: np.ndarray, tris: np.ndarray, angle_deg: float, load_guess: float

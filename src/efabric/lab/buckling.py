@@ -19,7 +19,8 @@ from scipy.special import ellipk
 
 from efabric.errors import ConfigError
 from efabric.lab.fast import end_loads
-from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, fixed_constraints, lift
+from efabric.lab.figures import save_figure
+from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, figure_axes, fixed_constraints, lift
 from efabric.lab.shear import CLAMP_LENGTH, MAX_ANGLE_DEG, TENSION, shear_specimen
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.forces.base import sum_forces
@@ -69,12 +70,7 @@ class BucklingResult:
                 "post_load_N_m": self.post_load_N_m, "tip_rotation_deg": self.tip_rotation_deg}
 
     def plot(self, path: str) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6, 3))
+        fig, ax = figure_axes((6, 3))
         x = self.post_buckled
         ax.plot(x[:, 0] * 100, x[:, 2] * 100, ".", ms=3)
         ax.set_aspect("equal")
@@ -82,8 +78,7 @@ class BucklingResult:
         ax.set_ylabel("z (cm)")
         ax.set_title(f"{self.case}: P_cr = {self.critical_load_N_m:.4g} N/m "
                      f"(Euler {self.euler_load_N_m:.4g}); shape at {self.post_load_N_m:.3g} N/m")
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 def compression_buckling(material: Material, case: str = "clamped-free", angle_deg: float = 0.0, *,
@@ -153,12 +148,7 @@ class ShearBucklingResult:
 
     def plot(self, path: str) -> None:
         """The wrinkle pattern: the buckling mode's out-of-plane amplitude over the specimen."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(7, 2.6))
+        fig, ax = figure_axes((7, 2.6))
         p = self.positions
         sc = ax.tricontourf(p[:, 0] * 100, p[:, 1] * 100, self.mode, levels=21, cmap="RdBu")
         fig.colorbar(sc, ax=ax, label="mode amplitude")
@@ -167,8 +157,7 @@ class ShearBucklingResult:
         ax.set_ylabel("y (cm)")
         onset = "none up to 8 deg" if self.onset_angle_deg is None else f"{self.onset_angle_deg:.2f} deg"
         ax.set_title(f"Shear buckling: onset {onset}, {self.wrinkles} wrinkles")
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 def shear_buckling(material: Material, angle_deg: float = 0.0, *, nx: int = 32, ny: int = 8, steps: int = 16

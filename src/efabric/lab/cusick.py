@@ -20,7 +20,8 @@ from scipy.signal import find_peaks
 
 from efabric.errors import SolverDivergence
 from efabric.lab.conversions import STANDARD_GRAVITY
-from efabric.lab.rig import equilibrium, fixed_constraints, lift
+from efabric.lab.figures import save_figure
+from efabric.lab.rig import equilibrium, figure_axes, fixed_constraints, lift
 from efabric.lab.specimens import disc_mesh
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.bending import BendingForce
@@ -104,13 +105,9 @@ class CusickResult:
 
     def plot(self, path: str) -> None:
         """Top view: the shadow, the support disc and the flat specimen outline."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         from matplotlib.collections import PolyCollection
 
-        fig, ax = plt.subplots(figsize=(5, 5))
+        fig, ax = figure_axes((5, 5))
         polys = self.positions[self.triangles][:, :, :2] * 100
         ax.add_collection(PolyCollection(polys, facecolors="0.35", edgecolors="none"))
         t = np.linspace(0, 2 * np.pi, 200)
@@ -123,8 +120,7 @@ class CusickResult:
         ax.set_xlabel("x (cm)")
         ax.set_ylabel("y (cm)")
         ax.set_title(f"Cusick drape: DC = {self.drape_coefficient:.1f} %, {self.nodes} nodes")
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,

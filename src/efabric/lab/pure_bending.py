@@ -16,7 +16,8 @@ import numpy as np
 
 from efabric.errors import ConfigError
 from efabric.lab.conversions import si_bending_to_kes
-from efabric.lab.rig import boundary_edges_on, equilibrium, fixed_constraints, lift
+from efabric.lab.figures import save_figure
+from efabric.lab.rig import boundary_edges_on, equilibrium, figure_axes, fixed_constraints, lift
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.forces.bending import BendingForce, mirror_points
 from efabric.physics.forces.membrane import MembraneForce
@@ -61,12 +62,7 @@ class PureBendingResult:
 
     def plot(self, path: str, reference: np.ndarray | None = None) -> None:
         """M(kappa) in KES units; `reference` is an optional measured (2, k) curve in SI."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig, ax = figure_axes((5, 4))
         ax.plot(self.curvature / 100, self.moment / 9.80665e-3, "o-", ms=3, label="simulated")
         if reference is not None:
             ax.plot(reference[0] / 100, reference[1] / 9.80665e-3, "k--", label="measured")
@@ -76,8 +72,7 @@ class PureBendingResult:
                      f"{si_bending_to_kes(self.bending_rigidity_N_m):.4f} gf cm2/cm")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 def pure_bending_test(material: Material, angle_deg: float = 0.0, *, nx: int = 10, ny: int = 2,

@@ -71,3 +71,13 @@ def boundary_edges_on(model: ClothModel, vertices: np.ndarray) -> np.ndarray:
     on[np.asarray(vertices)] = True
     e = model.edges[model.edge_triangles[:, 1] < 0]
     return e[on[e[:, 0]] & on[e[:, 1]]]
+
+
+def figure_axes(figsize: tuple[float, float]):
+    """A headless matplotlib figure and axes for a rig plot (save it with figures.save_figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=figsize, layout="constrained")

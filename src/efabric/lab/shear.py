@@ -15,7 +15,8 @@ import numpy as np
 
 from efabric.lab import conversions as cv
 from efabric.lab.fast import end_loads
-from efabric.lab.rig import equilibrium, reaction
+from efabric.lab.figures import save_figure
+from efabric.lab.rig import equilibrium, figure_axes, reaction
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.loads import PointLoads
 from efabric.physics.forces.membrane import MembraneForce
@@ -48,19 +49,13 @@ class ShearResult:
                 "shear_force_N_m": self.shear_force_N_m.tolist()}
 
     def plot(self, path: str) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig, ax = figure_axes((5, 4))
         ax.plot(self.shear_angle_deg, cv.n_per_m_to_gf_per_cm(1.0) * self.shear_force_N_m, "o-", ms=3)
         ax.set_xlabel("shear angle (deg)")
         ax.set_ylabel("shear force (gf/cm)")
         ax.set_title(f"KES-FB1 shear: G = {self.G_kes_gf_cm_deg:.3f} gf/cm/deg")
         ax.grid(alpha=0.3)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_figure(fig, path)
 
 
 @dataclass
