@@ -151,3 +151,19 @@ def test_intersecting_triangle_pairs():
     i, j = np.triu_indices(m, 1)
     brute = _intersecting(i, j, both, np.concatenate([tris, tris + len(p2)]))
     assert pairs == brute
+
+
+def test_coplanar_times_find_every_front_to_back_crossing():
+    from efabric.physics.collision.geometry import coplanar_times
+
+    out = np.empty(3)
+    t = np.linspace(0.0, 1.0, 20001)
+    for _ in range(300):
+        p0, p1, a0, a1, b0, b1, c0, c1 = RNG.normal(size=(8, 3))
+        found = coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out)
+        ends = ((p0, p1), (a0, a1), (b0, b1), (c0, c1))
+        p, a, b, c = (u0[None] + t[:, None] * (u1 - u0)[None] for u0, u1 in ends)
+        f = np.einsum("ij,ij->i", np.cross(b - a, c - a), p - a)
+        entries = t[1:][(f[:-1] > 0) & (f[1:] <= 0)]
+        assert found == len(entries)
+        assert np.allclose(out[:found], entries, atol=1e-4)

@@ -87,3 +87,23 @@ def test_two_sheets_dropped_on_a_box_stay_layered():
     assert np.all(gap > 0.9 * THICK)
     assert np.allclose(state.x[:n, 2], 0.1 + THICK, atol=1e-4)  # the lower one lies on the box
     assert np.linalg.norm(state.v, axis=1).max() < 1e-3  # both at rest, no jitter
+
+
+def test_edge_edge_crossing_is_stopped():
+    # two triangles in crossing planes: only an edge of each meets the other's edge, no vertex
+    # passes through a face, so vertex-triangle tests alone would let them interlock
+    verts2d = np.array([[-1.0, 0.0], [1.0, 0.0], [0.3, -0.05], [10.0, 10.0], [10.6, 10.0], [10.3, 10.45]])
+    model = build_cloth_model(verts2d, np.array([[0, 1, 2], [3, 4, 5]]), load_material("cotton-shirting"))
+    x0 = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.3, -0.05, 0.0],
+                   [0.0, -0.3, 0.05], [0.0, 0.3, 0.05], [0.0, 0.0, 0.5]])
+    v = np.zeros_like(x0)
+    v[3:, 2] = -6.0
+    x1 = x0 + DT * v
+    assert count_intersecting_triangle_pairs(x1, model.triangles) == 1  # without a response
+    col = SelfCollider(model, thickness=THICK)
+    x, out = col.end_step(x0, x1, v, DT)
+    assert count_intersecting_triangle_pairs(x, model.triangles) == 0
+    assert col.stats["unresolved"] == 0
+    # B's bottom edge still passes above A's edge where they cross (x = y = 0)
+    assert 0.5 * (x[3, 2] + x[4, 2]) > 0.5 * (x[0, 2] + x[1, 2])
+    assert np.allclose((out * model.mass[:, None]).sum(axis=0), (v * model.mass[:, None]).sum(axis=0))

@@ -142,53 +142,65 @@ def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
     The triple product ((b-a) x (c-a)) . (p-a) is a cubic in t (Provot 1997); its roots are
     bracketed between the critical points and refined by bisection.
     """
-    A = b0 - a0
-    dA = (b1 - a1) - A
-    B = c0 - a0
-    dB = (c1 - a1) - B
-    C = p0 - a0
-    dC = (p1 - a1) - C
-    AxB = np.cross(A, B)
-    mix = np.cross(dA, B) + np.cross(A, dB)
-    dAxdB = np.cross(dA, dB)
-    k0 = AxB @ C
-    k1 = mix @ C + AxB @ dC
-    k2 = dAxdB @ C + mix @ dC
-    k3 = dAxdB @ dC
-    ts = np.empty(4)
-    ts[0] = 0.0
-    m = 1
+    # scalar arithmetic: this runs for every candidate pair, array temporaries would dominate
+    ax, ay, az = b0[0] - a0[0], b0[1] - a0[1], b0[2] - a0[2]
+    bx, by, bz = c0[0] - a0[0], c0[1] - a0[1], c0[2] - a0[2]
+    cx, cy, cz = p0[0] - a0[0], p0[1] - a0[1], p0[2] - a0[2]
+    dax, day, daz = b1[0] - a1[0] - ax, b1[1] - a1[1] - ay, b1[2] - a1[2] - az
+    dbx, dby, dbz = c1[0] - a1[0] - bx, c1[1] - a1[1] - by, c1[2] - a1[2] - bz
+    dcx, dcy, dcz = p1[0] - a1[0] - cx, p1[1] - a1[1] - cy, p1[2] - a1[2] - cz
+    # A x B, dA x B + A x dB, dA x dB
+    abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    mx = (day * bz - daz * by) + (ay * dbz - az * dby)
+    my = (daz * bx - dax * bz) + (az * dbx - ax * dbz)
+    mz = (dax * by - day * bx) + (ax * dby - ay * dbx)
+    ddx, ddy, ddz = day * dbz - daz * dby, daz * dbx - dax * dbz, dax * dby - day * dbx
+    k0 = abx * cx + aby * cy + abz * cz
+    k1 = mx * cx + my * cy + mz * cz + abx * dcx + aby * dcy + abz * dcz
+    k2 = ddx * cx + ddy * cy + ddz * cz + mx * dcx + my * dcy + mz * dcz
+    k3 = ddx * dcx + ddy * dcy + ddz * dcz
+    # critical points in (0, 1) split [0, 1] into monotone pieces (c1 <= c2; 2.0 = none)
+    c1, c2 = 2.0, 2.0
     qa, qb, qc = 3.0 * k3, 2.0 * k2, k1
     if abs(qa) > 1e-300:
         disc = qb * qb - 4.0 * qa * qc
         if disc > 0.0:
             r = np.sqrt(disc)
-            for s in ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)):
-                if 0.0 < s < 1.0:
-                    ts[m] = s
-                    m += 1
+            s1, s2 = (-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)
+            lo_s, hi_s = min(s1, s2), max(s1, s2)
+            if 0.0 < lo_s < 1.0:
+                c1 = lo_s
+            if 0.0 < hi_s < 1.0:
+                if c1 == 2.0:
+                    c1 = hi_s
+                else:
+                    c2 = hi_s
     elif abs(qb) > 1e-300:
-        s = -qc / qb
-        if 0.0 < s < 1.0:
-            ts[m] = s
-            m += 1
-    ts[m] = 1.0
-    m += 1
-    ts[:m] = np.sort(ts[:m])
+        s1 = -qc / qb
+        if 0.0 < s1 < 1.0:
+            c1 = s1
     found = 0
-    for i in range(m - 1):
-        lo, hi = ts[i], ts[i + 1]
-        flo, fhi = _cubic(k0, k1, k2, k3, lo), _cubic(k0, k1, k2, k3, hi)
-        if not (flo >= 0.0 and fhi <= 0.0 and flo != fhi):
+    lo = 0.0
+    for piece in range(3):
+        hi = c1 if piece == 0 else (c2 if piece == 1 else 1.0)
+        if hi > 1.0:
+            hi = 1.0
+        if hi <= lo and piece < 2:
             continue
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            if _cubic(k0, k1, k2, k3, mid) > 0.0:
-                lo = mid
-            else:
-                hi = mid
-        out[found] = hi
-        found += 1
+        flo, fhi = _cubic(k0, k1, k2, k3, lo), _cubic(k0, k1, k2, k3, hi)
+        if flo >= 0.0 and fhi <= 0.0 and flo != fhi:
+            a, b = lo, hi
+            for _ in range(50):
+                mid = 0.5 * (a + b)
+                if _cubic(k0, k1, k2, k3, mid) > 0.0:
+                    a = mid
+                else:
+                    b = mid
+            out[found] = b
+            found += 1
+        lo = hi
+        if lo >= 1.0:
+            break
     return found
 
 

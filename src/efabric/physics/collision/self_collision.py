@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from efabric.physics.collision.self_kernels import apply_impulses, vf_ccd, vf_proximity
+from efabric.physics.collision.self_kernels import apply_impulses, ee_ccd, vf_ccd, vf_proximity
 from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceResult
@@ -25,6 +25,7 @@ class SelfCollider:
 
     def __init__(self, model: ClothModel, thickness: float = 4e-3, stiffness: float | None = None):
         self.tris = np.ascontiguousarray(model.triangles, dtype=np.int64)
+        self.edges = np.ascontiguousarray(model.edges, dtype=np.int64)
         self.n = model.n_vertices
         self.thickness = float(thickness)
         mean_mass = float(np.mean(model.mass))
@@ -90,35 +91,58 @@ class SelfCollider:
         base = x1 - dt * v  # x_end = base + dt * v, whatever corrections made x_end
         pv, pt, w, _, n = self._pairs(x1, self.thickness)
         # close pairs: inelastic, the approaching relative normal velocity is removed
-        self.stats["impulses"] += apply_impulses(v, self.inv_mass, pv, pt, self.tris, w, n, np.zeros(len(pv)))
+        idx, coef = self._vf_contacts(pv, pt, w)
+        self.stats["impulses"] += apply_impulses(v, self.inv_mass, idx, coef, n, np.zeros(len(pv)))
         unresolved = 0
         for _ in range(MAX_PASSES):
             x1 = base + dt * v
-            lo, hi = triangle_boxes(x0, self.tris, 1e-6, x1)
-            h = SpatialHash(lo, hi)
-            pv, pt, w, tc, n = self._kept(*vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start,
-                                                  h.items, 1e-7))
-            if len(pv) == 0:
-                unresolved = 0
+            idx, coef, n = self._crossings(x0, x1)
+            unresolved = len(idx)
+            if unresolved == 0:
                 break
+            # orient each normal from the second group to the first at the start, and ask for a
             # relative normal speed that leaves 10 % of the thickness at the end of the step
-            p0 = x0[pv]
-            q0 = np.einsum("ij,ijk->ik", w, x0[self.tris[pt]])
-            gap = np.abs(np.einsum("ij,ij->i", p0 - q0, n))
-            side = np.sign(np.einsum("ij,ij->i", p0 - q0, n))
-            side[side == 0] = 1.0
+            sep = np.einsum("kj,kji->ki", coef, x0[idx])
+            side = np.where(np.einsum("ki,ki->k", sep, n) < 0.0, -1.0, 1.0)
             n = n * side[:, None]
+            gap = np.einsum("ki,ki->k", sep, n)
             # x_end = base + dt v, and base differs from x_start where another handler moved points
-            shift = base - x0
-            rel = shift[pv] - np.einsum("ij,ijk->ik", w, shift[self.tris[pt]])
-            target = (-(gap - 0.1 * self.thickness) - np.einsum("ij,ij->i", rel, n)) / dt
-            acted = apply_impulses(v, self.inv_mass, pv, pt, self.tris, w, n, target)
+            rel = np.einsum("kj,kji->ki", coef, (base - x0)[idx])
+            target = (-(gap - 0.1 * self.thickness) - np.einsum("ki,ki->k", rel, n)) / dt
+            acted = apply_impulses(v, self.inv_mass, idx, coef, n, target)
             self.stats["impulses"] += acted
-            unresolved = len(pv)
             if acted == 0:
                 break
         self.stats["unresolved"] = unresolved
         return base + dt * v, v
+
+    def _vf_contacts(self, pv: np.ndarray, pt: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Four-point form of vertex-triangle pairs: the vertex minus the triangle point."""
+        return np.column_stack([pv, self.tris[pt]]), np.column_stack([np.ones(len(pv)), -w])
+
+    def _crossings(self, x0: np.ndarray, x1: np.ndarray):
+        """Vertex-triangle and edge-edge contacts during x0 -> x1 (four-point form and normals)."""
+        lo, hi = triangle_boxes(x0, self.tris, 1e-6, x1)
+        h = SpatialHash(lo, hi)
+        pv, pt, w, _, n_vf = self._kept(*vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start,
+                                                h.items, 1e-7))
+        idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
+        e = self.edges
+        lo = np.minimum(x0[e].min(axis=1), x1[e].min(axis=1)) - 1e-6
+        hi = np.maximum(x0[e].max(axis=1), x1[e].max(axis=1)) + 1e-6
+        h = SpatialHash(lo, hi)
+        e1, e2, s, u, t = ee_ccd(x0, x1, e, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+        idx_ee = np.column_stack([e[e1], e[e2]])
+        if self._ignored.any():
+            keep = ~self._ignored[idx_ee].any(axis=1)
+            idx_ee, s, u, t = idx_ee[keep], s[keep], u[keep], t[keep]
+        coef_ee = np.column_stack([1.0 - s, s, -(1.0 - u), -u])
+        # the normal at contact: across both edges
+        xt = x0[idx_ee] + t[:, None, None] * (x1[idx_ee] - x0[idx_ee])
+        n_ee = np.cross(xt[:, 1] - xt[:, 0], xt[:, 3] - xt[:, 2])
+        n_ee /= np.maximum(np.linalg.norm(n_ee, axis=1, keepdims=True), 1e-300)
+        return (np.concatenate([idx_vf, idx_ee]).astype(np.int64), np.concatenate([coef_vf, coef_ee]),
+                np.concatenate([n_vf, n_ee]))
 
     def _pairs(self, x: np.ndarray, radius: float):
         x = np.ascontiguousarray(x, dtype=float)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_on_triangle, earliest_contact
+from efabric.physics.collision.geometry import closest_on_triangle, coplanar_times, earliest_contact
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -105,24 +105,100 @@ def vf_ccd(x0, x1, tris, lo, hi, cell, start, items, tol):
 
 
 @njit(cache=True)
-def apply_impulses(v, inv_mass, pv, pt, tris, w, n, target):
-    """Inelastic vertex-triangle impulses, one pair after another (Bridson et al. 2002): the
-    relative normal velocity of each pair is raised to at least target[k]; returns how many acted."""
+def apply_impulses(v, inv_mass, idx, coef, n, target):
+    """Inelastic impulses on contacts, one after another (Bridson et al. 2002). Contact k is the
+    relative velocity sum_j coef[k, j] v[idx[k, j]] of four points (vertex-triangle or
+    edge-edge); its normal component is raised to at least target[k]. Returns how many acted."""
     acted = 0
-    for k in range(pv.shape[0]):
-        i = pv[k]
-        t3 = tris[pt[k]]
-        vrel = v[i] - (w[k, 0] * v[t3[0]] + w[k, 1] * v[t3[1]] + w[k, 2] * v[t3[2]])
-        vn = vrel @ n[k]
-        if vn >= target[k]:
-            continue
-        denom = inv_mass[i] + (w[k, 0] ** 2 * inv_mass[t3[0]] + w[k, 1] ** 2 * inv_mass[t3[1]]
-                               + w[k, 2] ** 2 * inv_mass[t3[2]])
-        if denom <= 0.0:
+    for k in range(idx.shape[0]):
+        vn = 0.0
+        denom = 0.0
+        for j in range(4):
+            vn += coef[k, j] * (v[idx[k, j]] @ n[k])
+            denom += coef[k, j] ** 2 * inv_mass[idx[k, j]]
+        if vn >= target[k] or denom <= 0.0:
             continue
         impulse = (target[k] - vn) / denom
-        v[i] += impulse * inv_mass[i] * n[k]
-        for c in range(3):
-            v[t3[c]] -= impulse * w[k, c] * inv_mass[t3[c]] * n[k]
+        for j in range(4):
+            v[idx[k, j]] += impulse * coef[k, j] * inv_mass[idx[k, j]] * n[k]
         acted += 1
     return acted
+
+
+@njit(cache=True)
+def segment_closest(p0, p1, q0, q1):
+    """Parameters (s, u) in [0, 1] of the closest points of segments p0p1 and q0q1 (Ericson 5.1.9)."""
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = d1 @ d1
+    e = d2 @ d2
+    f = d2 @ r
+    if a <= 1e-300 and e <= 1e-300:
+        return 0.0, 0.0
+    if a <= 1e-300:
+        return 0.0, min(max(f / e, 0.0), 1.0)
+    c = d1 @ r
+    if e <= 1e-300:
+        return min(max(-c / a, 0.0), 1.0), 0.0
+    b = d1 @ d2
+    den = a * e - b * b
+    s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 1e-300 else 0.0
+    u = (b * s + f) / e
+    if u < 0.0:
+        u = 0.0
+        s = min(max(-c / a, 0.0), 1.0)
+    elif u > 1.0:
+        u = 1.0
+        s = min(max((b - c) / a, 0.0), 1.0)
+    return s, u
+
+
+@njit(cache=True)
+def ee_ccd(x0, x1, edges, lo, hi, cell, start, items, tol):
+    """Edge pairs (sharing no vertex) that meet during x0 -> x1: for each, the earliest time at
+    which the four points are coplanar with the segments within tol. Returns (e1, e2, s, u, t)."""
+    first, second, ss, uu, tt = [0], [0], [0.0], [0.0], [0.0]
+    first.pop()
+    second.pop()
+    ss.pop()
+    uu.pop()
+    tt.pop()
+    stamp = np.full(edges.shape[0], -1, dtype=np.int64)
+    buf = np.empty(edges.shape[0], dtype=np.int64)
+    roots = np.empty(3)
+    for e in range(edges.shape[0]):
+        ia, ib = edges[e, 0], edges[e, 1]
+        found = query_box(lo[e], hi[e], lo, hi, cell, start, items, stamp, e, buf)
+        for j in range(found):
+            g = buf[j]
+            if g <= e:
+                continue
+            ic, id_ = edges[g, 0], edges[g, 1]
+            if ic == ia or ic == ib or id_ == ia or id_ == ib:
+                continue
+            best, bs, bu = 2.0, 0.0, 0.0
+            for flip in range(2):
+                jb, jc = (ib, ic) if flip == 0 else (ic, ib)
+                m = coplanar_times(x0[id_], x1[id_], x0[ia], x1[ia], x0[jb], x1[jb], x0[jc], x1[jc], roots)
+                for r in range(m):
+                    t = roots[r]
+                    if t >= best:
+                        break
+                    a = x0[ia] + t * (x1[ia] - x0[ia])
+                    b = x0[ib] + t * (x1[ib] - x0[ib])
+                    c = x0[ic] + t * (x1[ic] - x0[ic])
+                    d = x0[id_] + t * (x1[id_] - x0[id_])
+                    s, u = segment_closest(a, b, c, d)
+                    gap = (a + s * (b - a)) - (c + u * (d - c))
+                    if gap @ gap <= tol * tol:
+                        best, bs, bu = t, s, u
+                        break
+            if best <= 1.0:
+                first.append(e)
+                second.append(g)
+                ss.append(bs)
+                uu.append(bu)
+                tt.append(best)
+    return (np.array(first, dtype=np.int64), np.array(second, dtype=np.int64), np.array(ss),
+            np.array(uu), np.array(tt))
