@@ -59,7 +59,7 @@ def main() -> None:
     avatar = generate_body(female(), spacing=0.0152)
     model, x = tube(avatar)
     rng = np.random.default_rng(0)
-    v = rng.normal(scale=0.2, size=x.shape) + [0.0, 0.0, -0.5]
+    v = rng.normal(scale=0.05, size=x.shape) + [0.0, 0.0, -0.5]  # falling, with some flutter
     x1 = x + DT * v
     col = BodyCollider(avatar.vertices, avatar.faces, thickness=4e-3, friction=0.3)
     selfc = SelfCollider(model, thickness=4e-3)
@@ -82,6 +82,7 @@ def main() -> None:
     figures["self_pairs"] = selfc.stats["pairs"]
     figures["self_force_jacobian_s"], _ = timed(lambda: selfc.evaluate(x, v, 0.0, True), args.repeat)
     figures["self_end_step_s"], _ = timed(lambda: selfc.end_step(x, x1, v, DT), args.repeat)
+    figures["self_ccd_impulses_per_step"] = selfc.stats["impulses"] // (args.repeat + 1)
     figures["count_intersecting_s"], pairs = timed(
         lambda: count_intersecting_triangle_pairs(x, model.triangles), args.repeat)
     figures["intersecting_pairs"] = pairs

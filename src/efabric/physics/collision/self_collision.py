@@ -18,7 +18,8 @@ MAX_PASSES = 8  # CCD-impulse rounds per step before giving up (remaining crossi
 class SelfCollider:
     """Keeps cloth layers `thickness` m apart. As a ForceTerm: repulsion k (h - d) along the
     pair's separation for vertex-triangle pairs closer than h. As a CollisionHandler: end_step
-    finds vertices crossing triangles during the step and stops them with inelastic impulses.
+    finds vertices crossing triangles and edges crossing edges during the step (CCD) and stops
+    them with inelastic impulses.
 
     stiffness (N/m) defaults to 1000 times the weight of a mean vertex per thickness.
     """
