@@ -75,3 +75,24 @@ def _mutate(valid: bytes, data, random_max: int = 400) -> bytes:
 def mutate():
     """Fuzz-case generator shared by the readers' property tests."""
     return _mutate
+
+
+def fuzz_cases(valid: bytes, count: int, seed: int = 0):
+    """A bounded, seeded fuzz loop: random bytes, truncations at random points, 1-8 flipped bits."""
+    rng = np.random.default_rng(seed)
+    for k in range(count):
+        kind = k % 3
+        if kind == 0:
+            yield rng.integers(0, 256, int(rng.integers(0, 512)), dtype=np.uint8).tobytes()
+        elif kind == 1:
+            yield valid[: int(rng.integers(0, len(valid)))]
+        else:
+            raw = bytearray(valid)
+            for bit in rng.integers(0, 8 * len(raw), int(rng.integers(1, 9))):
+                raw[bit // 8] ^= 1 << int(bit % 8)
+            yield bytes(raw)
+
+
+@pytest.fixture(scope="session")
+def fuzz():
+    return fuzz_cases

@@ -121,3 +121,17 @@ def test_fuzz_only_format_errors(tmp_path_factory, make_cloth, mutate, data):
         _read_all(path)
     except FormatError as err:
         assert "f.trj" in str(err)
+
+
+def test_bounded_fuzz_loop(tmp_path, make_cloth, fuzz):
+    path = tmp_path / "v.trj"
+    write_trj(path, make_cloth(frames=6, nx=4))
+    valid = path.read_bytes()
+    for k, blob in enumerate(fuzz(valid, 300, seed=1)):
+        case = tmp_path / f"c{k}.trj"
+        case.write_bytes(blob)
+        try:
+            anim = TrajectoryReader(case).animation()
+            assert anim.n_frames <= 6  # a cut file keeps only its whole frames
+        except FormatError as err:
+            assert f"c{k}.trj" in str(err)

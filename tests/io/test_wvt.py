@@ -140,3 +140,15 @@ def _small_stream(make_cloth) -> bytes:
     if "s" not in _CACHE:
         _CACHE["s"] = wvt.encode(make_cloth(frames=20, nx=4), 1e-3, level=3)
     return _CACHE["s"]
+
+
+def test_bounded_fuzz_loop(make_cloth, fuzz):
+    valid = _small_stream(make_cloth)
+    outcomes = {"format_error": 0, "decoded": 0}
+    for blob in fuzz(valid, 300):
+        try:
+            wvt.decode(blob, path="loop.wvt")
+            outcomes["decoded"] += 1
+        except FormatError:
+            outcomes["format_error"] += 1
+    assert outcomes["format_error"] >= 290  # checksums catch flips; truncations and noise are refused
