@@ -20,12 +20,13 @@ from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.forces.bending import BendingForce
-from efabric.physics.forces.loads import Gravity, MassDamping, Wind
+from efabric.physics.forces.loads import Gravity, MassDamping, ScaledForce, Wind
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.model import ClothModel, State
 from efabric.physics.solvers.implicit import ImplicitEuler
 
 FrameCallback = Callable[[float, np.ndarray], None]
+MERGE_EVERY = 10
 
 
 @dataclass
@@ -72,10 +73,12 @@ class Dresser:
         s, run = self.scene, self.run
         model = run.model
         g = s.loads.gravity
+        # seam joining first (the paper's two phases): gravity waits until the seams have closed
+        self.gravity = ScaledForce(Gravity(model, g), 0.0 if self._joining() else 1.0)
         forces = [
             MembraneForce(model, projected=True),
             BendingForce(model, psd=True),
-            Gravity(model, g),
+            self.gravity,
             MassDamping(model, s.loads.damping),
         ]
         if len(run.pairs):
@@ -85,7 +88,7 @@ class Dresser:
             forces.append(Wind(model, s.loads.wind, s.loads.wind_drag))
         # precision: RMS velocity residual (m/s) at which Newton stops; a step that has not reached
         # it after max_newton iterations is accepted as an inexact Newton step (strict=False)
-        self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision, max_newton=6,
+        self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision, max_newton=4,
                                     strict=False)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
                             s.collision.friction, fixed=model.fixed, gravity=g)
@@ -103,24 +106,30 @@ class Dresser:
             handlers.append(layers)
         self.collision = CollisionSet(handlers)
 
+    def _joining(self) -> bool:
+        """Still in the seam-joining phase: pairs open and within the closing time."""
+        return bool(len(self.run.pairs)) and self.run.state.t < self.scene.seams.closing_time
+
     def step(self, dt: float) -> None:
         """One server step, then merging of the seam pairs that have closed."""
         run = self.run
+        self.gravity.factor = 0.0 if self._joining() else 1.0
         t0 = time.perf_counter()
         run.state = self.solver.step(run.state, dt, collision=self.collision)
         run.steps += 1
         run.newton += int(run.state.info.get("newton", 0))
         t1 = time.perf_counter()
         run.timings["step"] = run.timings.get("step", 0.0) + t1 - t0
+        # merges rebuild the model, so they are batched: every MERGE_EVERY steps, or when all closed
         if len(run.pairs):
             close = seam_gaps(run.state.x, run.pairs) < self.scene.seams.merge_distance
-            if close.any():
+            if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
                 self._merge(close)
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
 
     def _merge(self, mask: np.ndarray) -> None:
         run = self.run
-        stuck = self.body.stuck_tri.copy()
+        stuck = (self.body.stuck_tri.copy(), self.body.stuck_bary.copy())
         res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
         run.survivor = res.survivor[run.survivor]
         run.model = res.model
@@ -129,15 +138,16 @@ class Dresser:
         run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
         run.merges += 1
         self._build()
-        if len(stuck) == len(res.survivor):
-            self._carry_stuck(stuck, res.survivor)
+        if len(stuck[0]) == len(res.survivor):
+            self._carry_stuck(*stuck, res.survivor)
 
-    def _carry_stuck(self, stuck: np.ndarray, survivor: np.ndarray) -> None:
-        """Belt points already stuck to the body stay stuck after renumbering."""
+    def _carry_stuck(self, tri: np.ndarray, bary: np.ndarray, survivor: np.ndarray) -> None:
+        """Belt points already stuck to the body stay stuck, where they were, after renumbering."""
         body = self.body
         body._ensure(self.run.model.n_vertices)
-        was = np.flatnonzero(stuck >= 0)
-        body.stuck_tri[survivor[was]] = stuck[was]
+        was = np.flatnonzero(tri >= 0)
+        body.stuck_tri[survivor[was]] = tri[was]
+        body.stuck_bary[survivor[was]] = bary[was]
 
     def simulate(
         self, duration: float, dt: float, frame_rate: float,

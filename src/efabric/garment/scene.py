@@ -50,6 +50,9 @@ class SeamSettings(_Section):
     stiffness: float = Field(20.0, gt=0, description="spring stiffness per seam pair, N/m")
     damping: float = Field(0.5, ge=0, description="dashpot per seam pair, N*s/m")
     reach: float = Field(0.02, gt=0, description="beyond this gap the pull stays at stiffness*reach, m")
+    closing_time: float = Field(
+        3.0, ge=0, description="gravity stays off while seams close, at most this long, s"
+    )
     merge_distance: float = Field(1e-3, gt=0, description="pairs closer than this merge, m")
 
 

@@ -39,7 +39,7 @@ class Measurements:
     front_neck_depth: float = 0.08
     back_neck_depth: float = 0.02
     ease_bust: float = 0.06
-    ease_waist: float = 0.02  # skirt waist; the dress adds 0.06 more (a shift is not fitted)
+    ease_waist: float = 0.0  # a snug skirt waistband grips; the dress adds 0.08 (a shift is loose)
     ease_hip: float = 0.04
     flare: float = 0.06  # hem wider than the hip per side seam (0 gives a straight skirt)
     waistband_height: float = 0.035
@@ -201,7 +201,7 @@ def _dress_panel(
     y_waist, y_under = H - m.shoulder_to_waist, H - m.armhole_depth
     y_hip = y_waist - m.waist_to_hip
     hip = (m.hip + m.ease_hip) / 4.0 + offset
-    waist = (m.waist + m.ease_waist + 0.06) / 4.0 + offset
+    waist = (m.waist + m.ease_waist + 0.08) / 4.0 + offset
     bust = (m.bust + m.ease_bust) / 4.0 + offset
     knots_y = np.array([0.0, y_hip, y_waist, y_under])
     side_x = PchipInterpolator(knots_y, np.array([hip + m.flare / 2.0, hip, waist, bust]))
