@@ -1,9 +1,10 @@
 """Contact quality with the implicit solver at dt = 1/60 s: prints figures, asserts nothing.
 
-Scenarios: a sheet dropped on a box and on a sphere (1 s), a sphere driven up through a resting
-sheet at 3 m/s, two stacked sheets dropped on a box. Figures: smallest signed distance to the
-body over the run (m; the thickness is 4 mm), points ever inside (ray parity), largest speed of
-the contact region at the end (m/s), intersecting cloth triangle pairs, wall time.
+Scenarios: a sheet dropped on a box and on a sphere (1 s), a sphere driven up into a resting
+sheet at 1.5 m/s (2.5 cm, 6 thicknesses per step; with self-collision), two stacked sheets
+dropped on a box (self-collision). Figures: smallest signed distance to the body over the run
+(m; the thickness is 4 mm), points ever inside (ray parity), largest speed of the contact region
+at the end (m/s), most intersecting cloth triangle pairs at any step, wall time.
 
 Usage: python bench/bench_contact.py [--json]
 """
@@ -85,7 +86,8 @@ def main() -> None:
         "sheet_on_sphere": run(*sheets(0.3, 10, [0.16]), (ball.vertices, ball.faces), 60),
         "sphere_through_sheet": run(*sheets(0.4, 10, [0.0]),
                                     (small.vertices - [0, 0, 0.2], small.faces), 8,
-                                    motion=lambda k: small.vertices - [0, 0, 0.2 - 3.0 * DT * k]),
+                                    self_collision=True,
+                                    motion=lambda k: small.vertices - [0, 0, 0.2 - 1.5 * DT * k]),
         "stacked_sheets_on_box": run(*sheets(0.2, 8, [0.12, 0.15]), (box.vertices, box.faces), 60,
                                      self_collision=True),
     }
