@@ -25,6 +25,7 @@ EH = 1000.0  # N/m
 NU = 0.3
 BENDING = 1e-6  # N*m
 HEIGHT = 1.0  # m
+INTEGRATOR = "discrete"  # MuJoCo 3.17 integrates flex elasticity implicitly only here
 
 
 def sheet_mesh(n: int):
@@ -120,7 +121,7 @@ def _flex_xml(n: int, timestep: float, pins: str) -> str:
     thickness = float(np.sqrt(12.0 * BENDING * (1 - NU * NU) / EH))  # D = E h^3/(12 (1 - nu^2)) = B
     pin = f'<pin id="{pins}"/>' if pins else ""
     return f"""<mujoco>
-  <option timestep="{timestep}" gravity="0 0 -9.81"/>
+  <option timestep="{timestep}" gravity="0 0 -9.81" integrator="{INTEGRATOR}"/>
   <worldbody>
     <flexcomp name="sheet" type="grid" count="{n} {n} 1" spacing="{spacing} {spacing} 1"
               pos="0.5 0.5 {HEIGHT}" dim="2" radius="0.001" mass="{DENSITY}">
@@ -150,7 +151,8 @@ def run_mujoco(n: int, timestep: float, seconds: float) -> dict:
         mujoco.mj_step(model, data)
     wall = time.perf_counter() - start
     x = data.flexvert_xpos[order].copy()
-    return {"x": x, "wall": wall, "dt": timestep, "steps": steps}
+    resets = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # instability resets the state
+    return {"x": x, "wall": wall, "dt": timestep, "steps": steps, "unstable_resets": resets}
 
 
 def worker(args) -> None:
