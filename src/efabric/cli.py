@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sys
+from pathlib import Path
 
 import typer
 
@@ -22,15 +24,62 @@ app.add_typer(lab_app, name="lab")
 register_io(app)
 
 
+def _progress_bar(total: float):
+    """A Rich progress bar over simulated seconds; returns (context, callback)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("simulating"), BarColumn(),
+                   TextColumn("{task.completed:.2f}/{task.total:.1f} s"), TimeElapsedColumn(), transient=True)
+    task = bar.add_task("sim", total=total)
+    return bar, lambda t: bar.update(task, completed=t)
+
+
+def _report(summary: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    keys = ("vertices", "triangles", "avatar_triangles", "simulated_seconds", "wall_seconds",
+            "largest_seam_gap_m", "cloth_vertices_inside_body", "intersecting_cloth_triangle_pairs")
+    for k in keys:
+        print(f"{k:36s} {summary[k]}")
+
+
 @app.command()
 def demo(
     out: str = typer.Option("out", "-o", "--out", help="Folder for the results."),
     garment: str = typer.Option("skirt", help="Bundled garment: skirt or dress."),
+    duration: float = typer.Option(8.0, help="Simulated seconds (seam joining, then draping)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    """Run the main job on the bundled sample garment and write its results and pictures."""
+    """Run the main job: bundled garment -> seamed, meshed pieces -> dressed on the default avatar."""
     from efabric.demo import run_demo
 
-    run_demo(garment, out)
+    bar, tick = _progress_bar(duration)
+    with bar:
+        summary = run_demo(garment, out, duration, progress=tick)
+    _report(summary, as_json)
+    if not as_json:
+        print(f"wrote {out}/pattern.png, {out}/{garment}.trj, {out}/{garment}.png, {out}/summary.json")
+
+
+@app.command()
+def simulate(
+    scene_file: Path = typer.Argument(..., help="Scene configuration TOML (see docs/formats.md)."),
+    out: str = typer.Option("out", "-o", "--out", help="Folder for the trajectory, picture, summary."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Run a scene: dress its garment on its avatar, write the trajectory and a summary."""
+    from efabric.garment.job import run_dressing, scene_avatar, scene_garment
+    from efabric.garment.scene import load_scene
+
+    scene = load_scene(scene_file)
+    base = scene_file.resolve().parent
+    garment = scene_garment(scene, base)
+    avatar = scene_avatar(scene, base)
+    bar, tick = _progress_bar(scene.simulation.duration)
+    with bar:
+        summary = run_dressing(garment, avatar, scene, Path(out), progress=tick, label=scene_file.stem)
+    _report(summary, as_json)
 
 
 def main() -> None:

@@ -6,6 +6,9 @@ import json
 import time
 from pathlib import Path
 
+from efabric.avatar.parametric import default_avatar
+from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.garment.scene import Scene
 from efabric.patterns.mesh import mesh_quality
 from efabric.patterns.pipeline import prepare_garment
 from efabric.patterns.plot import save_pattern_png
@@ -45,17 +48,29 @@ def pattern_summary(name: str, pattern, seams, meshes, min_angle: float = 28.0) 
     return {"garment": name, "pieces": pieces, "seams": seam_rows, "seam_problems": problems}
 
 
-def run_demo(garment: str, out: str) -> None:
-    """Prepare the bundled `garment` (import, regularise, seams, mesh) and write out/pattern.png and
-    out/summary.json."""
+def demo_scene(garment: str, duration: float = 8.0) -> Scene:
+    """The demo's scene: the bundled garment on the default female avatar, cotton shirting."""
+    scene = Scene()
+    scene.garment.bundled = garment
+    scene.simulation.duration = duration
+    return scene
+
+
+def run_demo(garment: str, out: str, duration: float = 8.0, progress=None) -> dict:
+    """Prepare the bundled `garment` (import, regularise, seams, mesh), dress it on the default
+    avatar, and write out/pattern.png, out/<garment>.trj, out/<garment>.png and out/summary.json."""
     start = time.perf_counter()
-    pattern, seams, meshes = prepare_garment(garment)
+    scene = demo_scene(garment, duration)
+    pattern, seams, meshes = prepare_garment(garment, spacing=scene.garment.spacing)
     seconds = time.perf_counter() - start
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    summary = pattern_summary(garment, pattern, seams, meshes)
-    summary["prepare_seconds"] = seconds
+    patterns = pattern_summary(garment, pattern, seams, meshes)
+    patterns["prepare_seconds"] = seconds
     title = f"{garment}: {sum(len(m.triangles) for m in meshes.values())} triangles, {len(seams)} seams"
     save_pattern_png(folder / "pattern.png", pattern, meshes, seams, title=title)
+    summary = run_dressing(PreparedGarment(pattern, seams, meshes), default_avatar("female"), scene,
+                           folder, progress=progress, label=garment)
+    summary["pattern"] = patterns
     (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(f"{title}; wrote {folder / 'pattern.png'} and {folder / 'summary.json'}")
+    return summary

@@ -56,3 +56,13 @@ def test_explicit_transform_is_applied():
     t[:3, 3] = [1.0, 2.0, 3.0]
     x = place_piece(v, (0.0, 1.0), Placement(transform=tuple(map(tuple, t))), body)
     assert np.allclose(x, [[1, 2, 3], [2, 2, 3], [1, 3, 3]])
+
+
+def test_a_band_placed_around_wraps_once_with_its_ends_meeting():
+    body = cylinder_body(radius=0.15)
+    length = 2 * np.pi * 0.16  # snug: smaller than the enclosing circle plus clearance
+    v, _ = rectangle_mesh(length, 0.04, 40, 2)
+    x = place_piece(v, (0.0, 1.0), Placement("around", "waist", offset=0.04, clearance=0.03), body)
+    left, right = np.isclose(v[:, 0], 0), np.isclose(v[:, 0], length)
+    assert np.allclose(x[left], x[right], atol=2e-3)
+    assert np.allclose(np.hypot(x[:, 0], x[:, 1]), 0.16, rtol=1e-3)

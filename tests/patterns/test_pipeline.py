@@ -9,6 +9,7 @@ import pytest
 
 from efabric.demo import run_demo
 from efabric.errors import PatternError
+from efabric.io.trj import TrajectoryReader
 from efabric.patterns import samples
 from efabric.patterns.dxf import read_dxf
 from efabric.patterns.mesh import mesh_quality
@@ -50,11 +51,20 @@ def test_unknown_bundled_garment():
         prepare_garment("kilt")
 
 
-def test_demo_writes_picture_and_summary(tmp_path):
-    run_demo("skirt", str(tmp_path / "out"))
-    png = (tmp_path / "out" / "pattern.png").read_bytes()
+def test_demo_writes_pictures_trajectory_and_summary(tmp_path):
+    out = tmp_path / "out"
+    run_demo("skirt", str(out), duration=0.1)
+    png = (out / "pattern.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert [p["name"] for p in summary["pieces"]] == ["skirt_front", "skirt_back", "waistband"]
-    assert all(p["boundary_preserved"] for p in summary["pieces"])
-    assert len(summary["seams"]) == 5 and summary["seam_problems"] == []
+    assert (out / "skirt.png").read_bytes()[:8] == png[:8]
+    summary = json.loads((out / "summary.json").read_text())
+    patterns = summary["pattern"]
+    assert [p["name"] for p in patterns["pieces"]] == ["skirt_front", "skirt_back", "waistband"]
+    assert all(p["boundary_preserved"] for p in patterns["pieces"])
+    assert len(patterns["seams"]) == 5 and patterns["seam_problems"] == []
+    frames = TrajectoryReader(out / "skirt.trj")
+    assert len(frames) >= 2 and frames[0].shape == (summary["vertices"], 3)
+    assert summary["simulated_seconds"] == pytest.approx(0.1, abs=0.02)
+    for key in ("avatar_triangles", "wall_seconds", "largest_seam_gap_m", "cloth_vertices_inside_body",
+                "intersecting_cloth_triangle_pairs"):
+        assert key in summary

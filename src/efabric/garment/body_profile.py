@@ -64,6 +64,15 @@ class Ellipse:
         n = np.column_stack([self.b * np.cos(theta), self.a * np.sin(theta)])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
+    @property
+    def perimeter(self) -> float:
+        """Ramanujan's second approximation of the perimeter, m (relative error < 1e-9 here)."""
+        h = ((self.a - self.b) / (self.a + self.b)) ** 2
+        return float(np.pi * (self.a + self.b) * (1 + 3 * h / (10 + np.sqrt(4 - 3 * h))))
+
+    def scaled(self, factor: float) -> Ellipse:
+        return Ellipse(self.centre, factor * self.a, factor * self.b)
+
     def angle_at_arc(self, theta0: float, arc: np.ndarray) -> np.ndarray:
         """Parameter angles reached by walking signed arc lengths `arc` (m) from theta0, CCW positive."""
         t = np.linspace(theta0 - 2 * np.pi, theta0 + 2 * np.pi, 4097)

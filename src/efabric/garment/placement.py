@@ -21,6 +21,8 @@ SLOT_ANGLES = {"front": -np.pi / 2, "back": np.pi / 2, "left": 0.0, "right": np.
 class Placement:
     """Where one piece goes: a slot (front/back/left/right/around) at a landmark, or a transform.
 
+    An "around" piece (a waistband) wraps the body once, its anchor on the front.
+
     The piece's top (along its grain) sits `offset` m above landmark `height`; `clearance` is
     the gap between body and cloth; `anchor` is the piece x (grain frame) put on the slot, by
     default the middle of the piece; `transform` (4x4, metres) replaces the automatic placement.
@@ -66,7 +68,10 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
     ellipse = enclosing_ellipse(
         avatar.vertices, avatar.faces, float(z.min()), float(z.max()), centre, placement.clearance
     )
-    theta0 = SLOT_ANGLES.get(placement.slot, SLOT_ANGLES["back"])
+    if placement.slot == "around":
+        # a band wraps once: its ends meet when the ellipse's perimeter equals its length
+        ellipse = ellipse.scaled(min(1.0, float(np.ptp(p[:, 0])) / ellipse.perimeter))
+    theta0 = SLOT_ANGLES.get(placement.slot, SLOT_ANGLES["front"])
     anchor = 0.5 * (p[:, 0].min() + p[:, 0].max()) if placement.anchor is None else placement.anchor
     s = p[:, 0] - anchor
     theta = ellipse.angle_at_arc(theta0, s)

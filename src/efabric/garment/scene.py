@@ -26,7 +26,7 @@ class SimulationSettings(_Section):
 class GarmentSettings(_Section):
     bundled: Literal["skirt", "dress"] | None = "skirt"
     project: str | None = Field(None, description="garment project folder, relative to the scene")
-    spacing: float = Field(0.02, gt=0, description="boundary point spacing and target edge length, m")
+    spacing: float = Field(0.04, gt=0, description="boundary point spacing and target edge length, m")
 
 
 class AvatarSettings(_Section):

@@ -1,0 +1,145 @@
+"""A dressing job end to end: pattern pipeline, avatar, placement, simulation, trajectory, summary."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from efabric.errors import ConfigError
+from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
+from efabric.garment.dressing import Dresser
+from efabric.garment.placement import Placement, grain_frame
+from efabric.garment.render import render_dressed
+from efabric.garment.scene import Scene
+from efabric.io.animation import Topology
+from efabric.io.trj import TrajectoryWriter
+from efabric.patterns.mesh import PieceMesh
+from efabric.patterns.pieces import Pattern
+from efabric.patterns.seams import Seam
+from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
+from efabric.physics.material import load_material
+
+
+@dataclass(frozen=True)
+class PreparedGarment:
+    pattern: Pattern
+    seams: list[Seam]
+    meshes: dict[str, PieceMesh]
+
+
+def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]:
+    """Slots from piece names: *front* / *back* at the waist (skirts) or shoulders (dresses);
+    bands (*band*) wrap around with their front part centred on the front."""
+    out: dict[str, Placement] = {}
+    top = "waist"
+    if any("dress" in n for n in garment.meshes):
+        top = "shoulder_left"
+    for name, mesh in garment.meshes.items():
+        lower = name.lower()
+        if "band" in lower:
+            p = grain_frame(mesh.vertices, mesh.grain)
+            height = float(np.ptp(p[:, 1]))
+            out[name] = Placement("around", "waist", offset=height, clearance=0.02,
+                                  anchor=_front_anchor(garment, name))
+        elif "back" in lower:
+            out[name] = Placement("back", top, offset=0.01 if top != "waist" else 0.0)
+        else:
+            out[name] = Placement("front", top, offset=0.01 if top != "waist" else 0.0)
+    return out
+
+
+def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
+    """Grain-frame x of the middle of `name`'s range sewn to a front piece."""
+    mesh = garment.meshes[name]
+    p = grain_frame(mesh.vertices, mesh.grain)
+    for seam in garment.seams:
+        for own, other in ((seam.a, seam.b), (seam.b, seam.a)):
+            if own.piece == name and "front" in other.piece.lower():
+                idx = mesh.boundary[own.indices(len(mesh.boundary))]
+                return float(0.5 * (p[idx, 0].min() + p[idx, 0].max()))
+    return None
+
+
+def run_dressing(
+    garment: PreparedGarment, avatar, scene: Scene, out: Path,
+    placements: dict[str, Placement] | None = None,
+    progress: Callable[[float], None] | None = None, label: str = "garment",
+) -> dict:
+    """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures."""
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    placements = placements or default_placements(garment, avatar)
+    positions = place_garment(garment.meshes, placements, avatar)
+    default = load_material(scene.materials.default)
+    materials = {n: load_material(scene.materials.pieces[n]) if n in scene.materials.pieces else default
+                 for n in garment.meshes}
+    fixed = [(p, int(i)) for p, _, i in (f.rpartition(":") for f in scene.fixed)]
+    cloth: GarmentCloth = assemble_garment(garment.meshes, garment.seams, materials, positions, fixed)
+    dresser = Dresser(cloth, avatar.vertices, avatar.faces, scene)
+    model = cloth.model
+    topology = Topology(
+        triangles=model.triangles, piece=model.piece, uv=model.uv.astype(np.float32),
+        survivor=np.arange(model.n_vertices), piece_names=model.piece_names,
+    )
+    trj = out / f"{label}.trj"
+    sim = scene.simulation
+    with TrajectoryWriter(trj, topology) as writer:
+        dresser.simulate(sim.duration, sim.time_step, sim.frame_rate,
+                         on_frame=lambda t, x: writer.write(t, x.astype(np.float32)), progress=progress)
+    wall = time.perf_counter() - wall0
+    run = dresser.run
+    x = run.state.x
+    summary = {
+        "garment": label,
+        "vertices": int(model.n_vertices),
+        "triangles": int(model.n_triangles),
+        "vertices_after_seaming": int(run.model.n_vertices),
+        "avatar_triangles": int(len(avatar.faces)),
+        "simulated_seconds": float(run.state.t),
+        "wall_seconds": round(wall, 3),
+        "time_step_s": sim.time_step,
+        "steps": run.steps,
+        "newton_iterations": run.newton,
+        "seam_pairs": int(len(run.original_pairs)),
+        "largest_seam_gap_m": dresser.largest_seam_gap(),
+        "cloth_vertices_inside_body": int(count_inside(x, avatar.vertices, avatar.faces)),
+        "intersecting_cloth_triangle_pairs": int(count_intersecting_triangle_pairs(x, run.model.triangles)),
+        "time_split_s": {k: round(v, 3) for k, v in run.timings.items()},
+        "trajectory": trj.name,
+        "picture": f"{label}.png",
+    }
+    render_dressed(out / f"{label}.png", (avatar.vertices, avatar.faces), (x, run.model.triangles),
+                   title=f"{label}: {summary['simulated_seconds']:.1f} s simulated")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def scene_garment(scene: Scene, base: Path) -> PreparedGarment:
+    """The scene's garment: a bundled sample, or a project folder (relative to the scene file)."""
+    from efabric.patterns.pipeline import prepare_garment
+    from efabric.patterns.project import load_project
+
+    if scene.garment.project:
+        project = load_project(base / scene.garment.project)
+        if not project.meshes:
+            raise ConfigError("the garment project has no meshes: run `efabric mesh DIR` first",
+                              path=base / scene.garment.project)
+        return PreparedGarment(project.pattern, project.seams, project.meshes)
+    pattern, seams, meshes = prepare_garment(scene.garment.bundled or "skirt", spacing=scene.garment.spacing)
+    return PreparedGarment(pattern, seams, meshes)
+
+
+def scene_avatar(scene: Scene, base: Path):
+    """The scene's avatar: a bundled parametric preset or a body mesh file."""
+    from efabric.avatar.loading import load_avatar
+    from efabric.avatar.parametric import default_avatar
+
+    source = scene.avatar.source
+    if source in ("default", "female", "male"):
+        return default_avatar("female" if source == "default" else source)
+    return load_avatar(base / source, units=scene.avatar.units)
