@@ -37,7 +37,7 @@ def test_repulsion_jacobian_matches_finite_differences():
     col = SelfCollider(model, thickness=THICK, stiffness=50.0)
     col.begin_step(x, np.zeros_like(x), DT, None)
     r = col.evaluate(x, np.zeros_like(x), 0.0, jacobian=True)
-    assert col.stats["pairs"] > 0 and np.abs(r.forces).max() > 0
+    assert col.stats["pairs"] > col.stats["edge_pairs"] > 0 and np.abs(r.forces).max() > 0
     # upper sheet pushed up, lower pushed down; momentum is conserved
     assert r.forces[n:, 2].sum() > 0 > r.forces[:n, 2].sum()
     assert np.allclose(r.forces.sum(axis=0), 0.0, atol=1e-12)

@@ -6,7 +6,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from efabric.physics.collision.self_kernels import apply_impulses, ee_ccd, vf_ccd, vf_proximity
+from efabric.physics.collision.self_kernels import (
+    apply_impulses,
+    edge_candidates,
+    ee_ccd,
+    ee_proximity,
+    vf_ccd,
+    vf_proximity,
+)
 from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceResult
@@ -27,6 +34,7 @@ class SelfCollider:
     def __init__(self, model: ClothModel, thickness: float = 4e-3, stiffness: float | None = None):
         self.tris = np.ascontiguousarray(model.triangles, dtype=np.int64)
         self.edges = np.ascontiguousarray(model.edges, dtype=np.int64)
+        self.edge_tri = np.ascontiguousarray(model.edge_triangles[:, 0], dtype=np.int64)
         self.n = model.n_vertices
         self.thickness = float(thickness)
         mean_mass = float(np.mean(model.mass))
@@ -45,15 +53,14 @@ class SelfCollider:
 
     # -- ForceTerm -----------------------------------------------------------------------------
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
-        """Penalty force f = k (h - d) n on the vertex, -w_i of it on the triangle's corners.
+        """Penalty force f = k (h - d) n on each contact's points, scaled by their weights: on a
+        vertex and, times -w_i, on the triangle's corners; on two edges' end points likewise.
 
         The pairs, their weights and normals are those found by begin_step (or at x when none
         were), so the force is a smooth function of x within a step, as Newton needs."""
         if self._frozen is None:
-            self._frozen = self._pairs(x, self.thickness)
-        pv, pt, w, _, n = self._frozen
-        idx = np.column_stack([pv, self.tris[pt]])  # (k, 4)
-        coef = np.column_stack([np.ones(len(pv)), -w])  # (k, 4)
+            self._frozen = self._contacts(x, self.thickness)
+        idx, coef, n = self._frozen  # (k, 4), (k, 4), (k, 3)
         d = np.einsum("ik,ikj,ij->i", coef, x[idx], n)  # signed gap along the pair's normal
         active = (d < self.thickness).astype(float)
         mag = self.stiffness * (self.thickness - d) * active
@@ -77,8 +84,9 @@ class SelfCollider:
     # -- CollisionHandler ----------------------------------------------------------------------
     def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
         """Find the pairs the repulsion acts on during this step: those within 2 thicknesses."""
-        self._frozen = self._pairs(x, 2.0 * self.thickness)
+        self._frozen = self._contacts(x, 2.0 * self.thickness)
         self.stats["pairs"] = len(self._frozen[0])
+        self.stats["edge_pairs"] = int(np.sum(self._frozen[1][:, 0] < 1.0))  # vertex weights are 1
 
     def end_step(self, x_start: np.ndarray, x_end: np.ndarray, v_end: np.ndarray,
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -90,10 +98,9 @@ class SelfCollider:
         v = np.array(v_end, dtype=float)
         x1 = np.array(x_end, dtype=float)
         base = x1 - dt * v  # x_end = base + dt * v, whatever corrections made x_end
-        pv, pt, w, _, n = self._pairs(x1, self.thickness)
+        idx, coef, n = self._contacts(x1, self.thickness)
         # close pairs: inelastic, the approaching relative normal velocity is removed
-        idx, coef = self._vf_contacts(pv, pt, w)
-        self.stats["impulses"] += apply_impulses(v, self.inv_mass, idx, coef, n, np.zeros(len(pv)))
+        self.stats["impulses"] += apply_impulses(v, self.inv_mass, idx, coef, n, np.zeros(len(idx)))
         unresolved = 0
         for _ in range(MAX_PASSES):
             x1 = base + dt * v
@@ -125,34 +132,42 @@ class SelfCollider:
         """Vertex-triangle and edge-edge contacts during x0 -> x1 (four-point form and normals)."""
         lo, hi = triangle_boxes(x0, self.tris, 1e-6, x1)
         h = SpatialHash(lo, hi)
-        pv, pt, w, _, n_vf = self._kept(*vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start,
-                                                h.items, 1e-7))
+        pv, pt, w, _, n_vf = vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
-        lo = np.minimum(x0[e].min(axis=1), x1[e].min(axis=1)) - 1e-6
-        hi = np.maximum(x0[e].max(axis=1), x1[e].max(axis=1)) + 1e-6
-        h = SpatialHash(lo, hi)
-        e1, e2, s, u, t = ee_ccd(x0, x1, e, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+        h = SpatialHash(np.minimum(x0[e].min(axis=1), x1[e].min(axis=1)),
+                        np.maximum(x0[e].max(axis=1), x1[e].max(axis=1)))
+        c1, c2 = edge_candidates(e, h.lo, h.hi, h.cell, h.start, h.items, 1e-6)
+        e1, e2, s, u, t = ee_ccd(x0, x1, e, c1, c2, 1e-7)
         idx_ee = np.column_stack([e[e1], e[e2]])
-        if self._ignored.any():
-            keep = ~self._ignored[idx_ee].any(axis=1)
-            idx_ee, s, u, t = idx_ee[keep], s[keep], u[keep], t[keep]
         coef_ee = np.column_stack([1.0 - s, s, -(1.0 - u), -u])
         # the normal at contact: across both edges
         xt = x0[idx_ee] + t[:, None, None] * (x1[idx_ee] - x0[idx_ee])
         n_ee = np.cross(xt[:, 1] - xt[:, 0], xt[:, 3] - xt[:, 2])
         n_ee /= np.maximum(np.linalg.norm(n_ee, axis=1, keepdims=True), 1e-300)
-        return (np.concatenate([idx_vf, idx_ee]).astype(np.int64), np.concatenate([coef_vf, coef_ee]),
-                np.concatenate([n_vf, n_ee]))
+        return self._kept(np.concatenate([idx_vf, idx_ee]).astype(np.int64),
+                          np.concatenate([coef_vf, coef_ee]), np.concatenate([n_vf, n_ee]))
 
-    def _pairs(self, x: np.ndarray, radius: float):
+    def _contacts(self, x: np.ndarray, radius: float):
+        """Vertex-triangle and edge-edge pairs closer than `radius`, in four-point form."""
         x = np.ascontiguousarray(x, dtype=float)
         h = SpatialHash(*triangle_boxes(x, self.tris, radius))
-        return self._kept(*vf_proximity(x, self.tris, h.lo, h.hi, h.cell, h.start, h.items, radius))
+        pv, pt, w, _, n_vf = vf_proximity(x, self.tris, h.lo, h.hi, h.cell, h.start, h.items, radius)
+        idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
+        e = self.edges
+        h = SpatialHash(x[e].min(axis=1), x[e].max(axis=1))
+        t = x[self.tris[self.edge_tri]]
+        face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-300)
+        c1, c2 = edge_candidates(e, h.lo, h.hi, h.cell, h.start, h.items, radius)
+        e1, e2, s, u, n_ee = ee_proximity(x, e, face, c1, c2, radius)
+        idx = np.concatenate([idx_vf, np.column_stack([e[e1], e[e2]])]).astype(np.int64)
+        coef = np.concatenate([coef_vf, np.column_stack([1.0 - s, s, -(1.0 - u), -u])])
+        return self._kept(idx, coef, np.concatenate([n_vf, n_ee]))
 
-    def _kept(self, pv, pt, *rest):
-        """The pairs whose vertex and triangle are not ignored."""
+    def _kept(self, idx, *rest):
+        """The contacts touching no ignored vertex."""
         if not self._ignored.any():
-            return (pv, pt, *rest)
-        keep = ~(self._ignored[pv] | self._ignored[self.tris[pt]].any(axis=1))
-        return (pv[keep], pt[keep], *(r[keep] for r in rest))
+            return (idx, *rest)
+        keep = ~self._ignored[idx].any(axis=1)
+        return (idx[keep], *(r[keep] for r in rest))

@@ -155,50 +155,100 @@ def segment_closest(p0, p1, q0, q1):
 
 
 @njit(cache=True)
-def ee_ccd(x0, x1, edges, lo, hi, cell, start, items, tol):
-    """Edge pairs (sharing no vertex) that meet during x0 -> x1: for each, the earliest time at
-    which the four points are coplanar with the segments within tol. Returns (e1, e2, s, u, t)."""
-    first, second, ss, uu, tt = [0], [0], [0.0], [0.0], [0.0]
+def _edge_pair_lists():
+    """Empty typed lists for edge pairs and their parameters (numba must see an element type)."""
+    first, second, ss, uu = [0], [0], [0.0], [0.0]
     first.pop()
     second.pop()
     ss.pop()
     uu.pop()
-    tt.pop()
+    return first, second, ss, uu
+
+
+@njit(cache=True)
+def edge_candidates(edges, lo, hi, cell, start, items, grow):
+    """Pairs (e1 < e2) of edges sharing no vertex whose boxes (hashed lo, hi) come within `grow`."""
+    first, second, _, _ = _edge_pair_lists()
     stamp = np.full(edges.shape[0], -1, dtype=np.int64)
     buf = np.empty(edges.shape[0], dtype=np.int64)
-    roots = np.empty(3)
     for e in range(edges.shape[0]):
         ia, ib = edges[e, 0], edges[e, 1]
-        found = query_box(lo[e], hi[e], lo, hi, cell, start, items, stamp, e, buf)
+        found = query_box(lo[e] - grow, hi[e] + grow, lo, hi, cell, start, items, stamp, e, buf)
         for j in range(found):
             g = buf[j]
-            if g <= e:
-                continue
             ic, id_ = edges[g, 0], edges[g, 1]
-            if ic == ia or ic == ib or id_ == ia or id_ == ib:
-                continue
-            best, bs, bu = 2.0, 0.0, 0.0
-            for flip in range(2):
-                jb, jc = (ib, ic) if flip == 0 else (ic, ib)
-                m = coplanar_times(x0[id_], x1[id_], x0[ia], x1[ia], x0[jb], x1[jb], x0[jc], x1[jc], roots)
-                for r in range(m):
-                    t = roots[r]
-                    if t >= best:
-                        break
-                    a = x0[ia] + t * (x1[ia] - x0[ia])
-                    b = x0[ib] + t * (x1[ib] - x0[ib])
-                    c = x0[ic] + t * (x1[ic] - x0[ic])
-                    d = x0[id_] + t * (x1[id_] - x0[id_])
-                    s, u = segment_closest(a, b, c, d)
-                    gap = (a + s * (b - a)) - (c + u * (d - c))
-                    if gap @ gap <= tol * tol:
-                        best, bs, bu = t, s, u
-                        break
-            if best <= 1.0:
+            if g > e and ic != ia and ic != ib and id_ != ia and id_ != ib:
                 first.append(e)
                 second.append(g)
-                ss.append(bs)
-                uu.append(bu)
-                tt.append(best)
+    return np.array(first, dtype=np.int64), np.array(second, dtype=np.int64)
+
+
+@njit(cache=True)
+def ee_ccd(x0, x1, edges, e1, e2, tol):
+    """For candidate edge pairs (e1, e2), the earliest time over x0 -> x1 at which the four points
+    are coplanar with the segments within tol. Returns the pairs that meet: (e1, e2, s, u, t)."""
+    first, second, ss, uu = _edge_pair_lists()
+    tt = [0.0]
+    tt.pop()
+    roots = np.empty(3)
+    for k in range(e1.shape[0]):
+        ia, ib = edges[e1[k], 0], edges[e1[k], 1]
+        ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
+        best, bs, bu = 2.0, 0.0, 0.0
+        for flip in range(2):
+            jb, jc = (ib, ic) if flip == 0 else (ic, ib)
+            m = coplanar_times(x0[id_], x1[id_], x0[ia], x1[ia], x0[jb], x1[jb], x0[jc], x1[jc], roots)
+            for r in range(m):
+                t = roots[r]
+                if t >= best:
+                    break
+                a = x0[ia] + t * (x1[ia] - x0[ia])
+                b = x0[ib] + t * (x1[ib] - x0[ib])
+                c = x0[ic] + t * (x1[ic] - x0[ic])
+                d = x0[id_] + t * (x1[id_] - x0[id_])
+                s, u = segment_closest(a, b, c, d)
+                gap = (a + s * (b - a)) - (c + u * (d - c))
+                if gap @ gap <= tol * tol:
+                    best, bs, bu = t, s, u
+                    break
+        if best <= 1.0:
+            first.append(e1[k])
+            second.append(e2[k])
+            ss.append(bs)
+            uu.append(bu)
+            tt.append(best)
     return (np.array(first, dtype=np.int64), np.array(second, dtype=np.int64), np.array(ss),
             np.array(uu), np.array(tt))
+
+
+@njit(cache=True)
+def ee_proximity(x, edges, edge_normal, e1, e2, radius):
+    """Candidate edge pairs closer than `radius` at interior points of both, not side by side
+    within one surface (|n . edge_normal| >= 0.5 for the first edge's face normal):
+    (e1, e2, s, u, unit n from the second edge's point to the first's)."""
+    first, second, ss, uu = _edge_pair_lists()
+    nn = [np.zeros(3)]
+    nn.pop()
+    for k in range(e1.shape[0]):
+        ia, ib = edges[e1[k], 0], edges[e1[k], 1]
+        ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
+        s, u = segment_closest(x[ia], x[ib], x[ic], x[id_])
+        if not (1e-6 < s < 1.0 - 1e-6 and 1e-6 < u < 1.0 - 1e-6):
+            continue  # closest at an end point: a vertex-triangle contact covers it
+        gap = (x[ia] + s * (x[ib] - x[ia])) - (x[ic] + u * (x[id_] - x[ic]))
+        d = np.sqrt(gap @ gap)
+        if d >= radius or d <= 1e-12:
+            continue
+        n = gap / d
+        if abs(n @ edge_normal[e1[k]]) < 0.5:
+            continue
+        first.append(e1[k])
+        second.append(e2[k])
+        ss.append(s)
+        uu.append(u)
+        nn.append(n)
+    out_n = np.empty((len(first), 3))
+    for k in range(len(first)):
+        out_n[k] = nn[k]
+    return (np.array(first, dtype=np.int64), np.array(second, dtype=np.int64), np.array(ss),
+            np.array(uu), out_n)
