@@ -124,3 +124,16 @@ def test_any_closed_mesh_round_trips_in_any_format_and_unit(tmp_path, seed, suff
     assert a.info["units_guessed"] == units
     assert np.isclose(trimesh.Trimesh(a.vertices, a.faces).volume, volume, rtol=1e-4)
     assert bool(a.info.get("inverted")) == flip
+
+
+def test_gltf_scene_parts_are_merged_with_their_transforms(tmp_path):
+    body = capsule(1.5)
+    head = trimesh.creation.icosphere(subdivisions=2, radius=0.1)
+    scene = trimesh.Scene()
+    scene.add_geometry(body, node_name="body")
+    lift = trimesh.transformations.translation_matrix([0, 0, 1.65])
+    scene.add_geometry(head, node_name="head", transform=lift)
+    scene.export(tmp_path / "parts.glb")
+    a = load_avatar(tmp_path / "parts.glb", up="z")
+    assert a.n_triangles == len(body.faces) + len(head.faces)
+    assert np.isclose(a.height, 1.75)  # the head's node transform was applied
