@@ -8,10 +8,10 @@ from efabric.garment.scene import load_scene
 
 def test_defaults_and_overrides(tmp_path):
     p = tmp_path / "scene.toml"
-    p.write_text('[simulation]\nduration = 2.0\nsolver = "bdf"\n[loads]\nwind = [1.0, 0.0, 0.0]\n')
+    p.write_text('[simulation]\nduration = 2.0\nsolver = "implicit"\n[loads]\nwind = [1.0, 0.0, 0.0]\n')
     scene = load_scene(p)
     assert scene.simulation.duration == 2.0
-    assert scene.simulation.solver == "bdf"
+    assert scene.simulation.solver == "implicit"
     assert scene.loads.wind == (1.0, 0.0, 0.0)
     assert scene.loads.gravity == (0.0, 0.0, -9.81)
     assert scene.seams.merge_distance == 1e-3

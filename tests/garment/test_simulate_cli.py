@@ -1,0 +1,33 @@
+"""`efabric simulate`: a scene runs end to end; a bad scene is one line, exit 2, nothing written."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+EFABRIC = [sys.executable, "-c", "from efabric.cli import main; main()"]
+
+
+def test_simulate_writes_trajectory_picture_and_summary(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[simulation]\nduration = 0.05\n[garment]\nbundled = "skirt"\nspacing = 0.06\n')
+    out = tmp_path / "out"
+    run = subprocess.run([*EFABRIC, "simulate", str(scene), "-o", str(out), "--json"],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["simulated_seconds"] > 0.04 and summary["vertices"] > 100
+    assert (out / "scene.trj").stat().st_size > 0 and (out / "scene.png").exists()
+    assert json.loads((out / "summary.json").read_text())["steps"] == summary["steps"]
+
+
+def test_bad_scene_is_one_line_and_exit_2(tmp_path):
+    scene = tmp_path / "bad.toml"
+    scene.write_text("[simulation]\ntime_step = 0\n")
+    out = tmp_path / "out"
+    run = subprocess.run([*EFABRIC, "simulate", str(scene), "-o", str(out)], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.toml" in lines[0] and "simulation.time_step" in lines[0]
+    assert not Path(out).exists()
