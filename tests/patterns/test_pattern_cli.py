@@ -14,6 +14,7 @@ from efabric.patterns.cli import parse_range
 from efabric.patterns.mesh import triangle_angles
 from efabric.patterns.pipeline import bundled_garment_files
 from efabric.patterns.project import load_project
+from efabric.patterns.samples import Measurements
 from efabric.patterns.seams import BoundaryRange
 
 GARMENTS = bundled_garment_files("skirt")[0].parent
@@ -56,7 +57,8 @@ def test_import_json_figures(tmp_path, capsys):
     assert data["seams"] == 5
     band = data["pieces"][2]
     assert set(band) == {"name", "area_m2", "perimeter_m", "vertices", "holes", "grain_deg", "quantity"}
-    assert band["area_m2"] == pytest.approx(0.72 * 0.035, rel=1e-9)
+    m = Measurements()  # the band is the skirt's waist (with ease) by the band's height
+    assert band["area_m2"] == pytest.approx((m.waist + m.ease_waist) * m.waistband_height, rel=1e-9)
     assert band["grain_deg"] == pytest.approx(90.0)
     project = load_project(tmp_path / "s")
     assert project.config.regularise.spacing == 0.03
