@@ -13,18 +13,53 @@ from efabric.errors import FormatError
 from efabric.io import wvt
 from efabric.io.animation import kg_error, max_vertex_error, raw_float32_bytes, rms_vertex_error
 from efabric.io.mesh_prediction import predictors, reconstruct, residuals
+from efabric.io.temporal_prediction import forward, inverse, level_frames
 from efabric.physics.grid import rectangle_mesh
 
 
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
 @pytest.mark.parametrize("tolerance", [1e-4, 1e-3, 5e-3])
-def test_max_error_is_guaranteed(cloth, tolerance):
-    data = wvt.encode(cloth, tolerance)
+def test_max_error_is_guaranteed(cloth, tolerance, codec):
+    data = wvt.encode(cloth, tolerance, codec=codec)
     dec = wvt.decode(data)
+    assert dec.header.grid == (codec == "grid")
     err = max_vertex_error(dec.animation.positions, cloth.positions)
     assert err <= tolerance
     assert dec.header.max_error == pytest.approx(err)  # the file states what the encoder measured
     assert dec.header.rms_error == pytest.approx(rms_vertex_error(dec.animation.positions, cloth.positions))
     assert dec.complete
+
+
+def test_auto_keeps_the_smaller_codec(make_cloth):
+    anim = make_cloth(frames=40, nx=6, fields=False)
+    sizes = [len(wvt.encode(anim, 1e-3, codec=c, level=3)) for c in ("wavelet", "grid")]
+    assert len(wvt.encode(anim, 1e-3, level=3)) == min(sizes)
+
+
+@settings(max_examples=40, deadline=None)
+@given(frames=st.integers(0, 70), levels=st.integers(0, 6), seed=st.integers(0, 2**31),
+       drop=st.integers(0, 7))
+def test_temporal_prediction_round_trip(frames, levels, seed, drop):
+    """Lossless in integers; the levels partition the frames; a missing level is its prediction alone."""
+    rng = np.random.default_rng(seed)
+    q = rng.integers(-10**6, 10**6, size=(frames, 3, 3))
+    res = forward(q, levels)
+    assert np.array_equal(np.sort(np.concatenate(level_frames(frames, levels))), np.arange(frames))
+    assert np.array_equal(inverse(res, frames, levels, (3, 3)), q)
+    if 1 <= drop <= levels:  # exact up to the dropped level, then predicted from it
+        cut = inverse(res[:drop] + [None] * (levels + 1 - drop), frames, levels, (3, 3))
+        kept = np.concatenate(level_frames(frames, levels)[:drop])
+        assert np.array_equal(cut[kept], q[kept])
+
+
+def test_temporal_prediction_is_exact_on_cubic_motion():
+    """The 4-point interpolation reproduces cubics: only the level-0 frames and the ends carry residuals."""
+    f = np.arange(65)
+    q = (2 * f**3 - 5 * f**2 + 7 * f)[:, None, None] * 16
+    res = forward(q, 4)
+    interior = [r[(fr >= 3 * h) & (fr + 3 * h <= 64)] for r, fr, h in
+                zip(res[1:], level_frames(65, 4)[1:], (8, 4, 2, 1), strict=True)]
+    assert all(np.count_nonzero(r) == 0 for r in interior)
 
 
 def test_noisy_motion_still_meets_the_bound(make_cloth):
@@ -62,9 +97,10 @@ def test_topology_times_and_fields_are_lossless(cloth):
         assert np.array_equal(anim.fields[name], values)
 
 
-def test_progressive_prefixes_refine_monotonically(make_cloth):
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+def test_progressive_prefixes_refine_monotonically(make_cloth, codec):
     anim = make_cloth(frames=96, nx=10, fields=True)
-    data = wvt.encode(anim, 1e-3)
+    data = wvt.encode(anim, 1e-3, codec=codec)
     ends = wvt.chunk_boundaries(data)
     rms, maxes = [], []
     for end in ends[:-1]:  # the last chunk holds the fields, not geometry
@@ -124,7 +160,7 @@ def test_mesh_prediction_round_trip(nx, ny, seed, pattern):
 @given(data=st.data())
 def test_fuzz_only_format_errors(make_cloth, mutate, data):
     """Random bytes, truncations and bit flips of a valid stream: FormatError or a clean decode."""
-    valid = _small_stream(make_cloth)
+    valid = _small_stream(make_cloth, data.draw(st.sampled_from(["wavelet", "grid"])))
     blob = mutate(valid, data)
     for partial in (False, True):
         try:
@@ -136,14 +172,15 @@ def test_fuzz_only_format_errors(make_cloth, mutate, data):
 _CACHE: dict[str, bytes] = {}
 
 
-def _small_stream(make_cloth) -> bytes:
-    if "s" not in _CACHE:
-        _CACHE["s"] = wvt.encode(make_cloth(frames=20, nx=4), 1e-3, level=3)
-    return _CACHE["s"]
+def _small_stream(make_cloth, codec: str = "wavelet") -> bytes:
+    if codec not in _CACHE:
+        _CACHE[codec] = wvt.encode(make_cloth(frames=20, nx=4), 1e-3, codec=codec, level=3)
+    return _CACHE[codec]
 
 
-def test_bounded_fuzz_loop(make_cloth, fuzz):
-    valid = _small_stream(make_cloth)
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+def test_bounded_fuzz_loop(make_cloth, fuzz, codec):
+    valid = _small_stream(make_cloth, codec)
     outcomes = {"format_error": 0, "decoded": 0}
     for blob in fuzz(valid, 300):
         try:

@@ -1,10 +1,12 @@
-"""The .wvt wavelet-compressed animation: temporal DWT per vertex coordinate with a guaranteed max error.
+"""The .wvt compressed animation: temporal coding per vertex coordinate with a guaranteed max error.
 
-Coding (docs/compression.md): subtract each vertex's straight line from its first to its last
-position, zero-pad in time to a multiple of 2^L, take an L-level orthogonal periodised DWT along time
-(PyWavelets), quantise each band uniformly, zigzag + byte-shuffle + zstd each band as its own chunk
-(coarse to fine), then add a sparse residual chunk that moves every vertex still farther than the
-tolerance onto a grid fine enough to bring it inside. The encoder decodes its own output and checks
+Two codecs (docs/compression.md); the encoder keeps the smaller stream. Wavelet: subtract each
+vertex's straight line from its first to its last position, zero-pad in time to a multiple of 2^L,
+take an L-level orthogonal periodised DWT along time (PyWavelets), quantise each band uniformly,
+zigzag + byte-shuffle + zstd each band as its own chunk (coarse to fine), then add a sparse residual
+chunk that moves every vertex still farther than the tolerance onto a grid fine enough to bring it
+inside. Grid: positions on a grid of 2 tol / sqrt(3), hierarchical temporal prediction
+(efabric.io.temporal_prediction), one chunk per level. The encoder decodes its own output and checks
 the maximum Euclidean vertex error before returning. Any prefix of whole chunks decodes.
 """
 
@@ -26,15 +28,17 @@ from efabric.errors import FormatError
 from efabric.io.animation import Animation, Topology, max_vertex_error, rms_vertex_error
 from efabric.io.mesh_prediction import Predictors, predictors, reconstruct, residuals
 from efabric.io.outputs import atomic_file
+from efabric.io.temporal_prediction import depth_for, forward, inverse, level_frames
 from efabric.io.trj import Cursor, pack_topology, unpack_topology
 
 MAGIC = b"\x89EFWVT\r\n"
-VERSION = 1
+VERSION = 2  # 2 added the grid codec; version 1 streams (wavelet only) decode unchanged
+GRID = "grid"  # codec name in place of a wavelet: grid positions + hierarchical temporal prediction
 _PREAMBLE = struct.Struct("<8sHHI")  # magic, major, minor, number of chunks
 _CHUNK = struct.Struct("<4sIII")  # tag, index, payload bytes, CRC-32 of the payload
 _HEAD_FIXED = struct.Struct("<IIIIIIBB16sdddI")
 _ERRORS_AT = struct.calcsize("<IIIIIIBB16sd")  # offset of (max error, rms error) in HEAD
-_HEAD, _BAND, _RESIDUAL, _FIELDS = b"HEAD", b"BAND", b"RESD", b"FLDS"
+_HEAD, _BAND, _RESIDUAL, _FIELDS, _LEVEL = b"HEAD", b"BAND", b"RESD", b"FLDS", b"LEVL"
 _MAX_HEAD = 1 << 30
 _SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 
@@ -46,10 +50,10 @@ class WvtHeader:
     topology: Topology
     times: np.ndarray
     coded: np.ndarray  # vertex indices that carry their own trajectory
-    wavelet: str
+    wavelet: str  # PyWavelets name, or GRID for the grid codec
     levels: int
     padded_frames: int
-    band_steps: np.ndarray  # quantiser step per band, coarse to fine, m
+    band_steps: np.ndarray  # quantiser step per band, coarse to fine, m (grid codec: the grid, per level)
     tolerance: float  # the requested maximum vertex error, m
     max_error: float  # the maximum error the encoder measured, m
     rms_error: float
@@ -71,12 +75,18 @@ class WvtHeader:
         slot[self.coded] = np.arange(len(self.coded))
         return predictors(slot[topo.survivor[topo.triangles]], len(self.coded))
 
+    @property
+    def grid(self) -> bool:
+        return self.wavelet == GRID
+
     def frames(self, signal: np.ndarray) -> np.ndarray:
-        """(F, n_coded, 3) float32 frames: the temporal signal (n_coded, 3, >= F) plus each vertex's
+        """(F, n_coded, 3) float32 frames: the time-major signal (>= F, 3 n_coded) plus each vertex's
         straight line from its first to its last position."""
         return _add_trend(signal, self.ends, np.float32(self.trend_step), self.n_frames)
 
     def band_lengths(self) -> list[int]:
+        if self.grid:
+            return [len(fr) for fr in level_frames(self.n_frames, self.levels)]
         m = self.padded_frames
         return [m >> self.levels] + [m >> (self.levels - j) for j in range(self.levels)]
 
@@ -111,28 +121,46 @@ def _unpack_ints(cur: Cursor, count: int, item: str) -> np.ndarray:
 
 
 @njit(cache=True)
+def _unzigzag_at(planes, width, count, i):  # pragma: no cover - compiled
+    z = np.uint64(0)
+    for w in range(width):
+        z |= np.uint64(planes[w * count + i]) << np.uint64(8 * w)
+    return np.int64(z >> np.uint64(1)) ^ -np.int64(z & np.uint64(1))
+
+
+@njit(cache=True)
 def _unzigzag(planes, width, count):  # pragma: no cover - compiled
     out = np.empty(count, np.int64)
-    for i in range(count):
-        z = np.uint64(0)
-        for w in range(width):
-            z |= np.uint64(planes[w * count + i]) << np.uint64(8 * w)
-        out[i] = np.int64(z >> np.uint64(1)) ^ -np.int64(z & np.uint64(1))
+    if width == 1:
+        for i in range(count):
+            u = np.int64(planes[i])
+            out[i] = (u >> 1) ^ -(u & 1)
+    elif width == 2:
+        for i in range(count):
+            u = np.int64(planes[i]) | (np.int64(planes[count + i]) << 8)
+            out[i] = (u >> 1) ^ -(u & 1)
+    else:
+        for i in range(count):
+            out[i] = _unzigzag_at(planes, width, count, i)
     return out
 
 
 @njit(cache=True)
 def _add_trend(signal, ends, step, n_frames):  # pragma: no cover - compiled
-    n = signal.shape[0]
-    out = np.empty((n_frames, n, 3), np.float32)
-    denom = np.float32(max(n_frames - 1, 1))
+    n = ends.shape[0]
+    e0 = np.empty(3 * n, np.float32)
+    d = np.empty(3 * n, np.float32)
     for v in range(n):
         for i in range(3):
-            e0 = np.float32(ends[v, 0, i]) * step
-            d = np.float32(ends[v, 1, i]) * step - e0
-            for f in range(n_frames):
-                out[f, v, i] = signal[v, i, f] + (e0 + d * (np.float32(f) / denom))
-    return out
+            e0[3 * v + i] = np.float32(ends[v, 0, i]) * step
+            d[3 * v + i] = np.float32(ends[v, 1, i]) * step - e0[3 * v + i]
+    out = np.empty((n_frames, 3 * n), np.float32)
+    denom = np.float32(max(n_frames - 1, 1))
+    for f in range(n_frames):
+        t = np.float32(f) / denom
+        for k in range(3 * n):
+            out[f, k] = signal[f, k] + (e0[k] + d[k] * t)
+    return out.reshape(n_frames, n, 3)
 
 
 def _shuffled_floats(a: np.ndarray) -> bytes:
@@ -154,51 +182,109 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
     return levels, -(-n_frames // (1 << levels)) * (1 << levels)
 
 
-def _pack_band(q: np.ndarray, pred: Predictors) -> bytes:
-    """Band (n_coded, 3, length) ints -> parallelogram residuals, packed as (3, length, n_coded)."""
-    res = residuals(q, pred)
-    return _pack_ints(res.transpose(1, 2, 0))
+def _pack_band(q: np.ndarray, pred: Predictors, spatial: bool = True,
+               trajectory_major: bool = False) -> bytes:
+    """Band (length, n_coded, 3) ints -> [parallelogram residuals over the mesh], packed coordinate-major
+    (3, length, n_coded) or trajectory-major (n_coded, 3, length)."""
+    res = residuals(q.transpose(1, 0, 2), pred) if spatial else q.transpose(1, 0, 2)
+    return _pack_ints(res.transpose(0, 2, 1) if trajectory_major else res.transpose(2, 1, 0))
 
 
-def _unpack_band(cur: Cursor, shape: tuple[int, int, int], pred: Predictors, step: float) -> np.ndarray:
-    """Packed band -> dequantised coefficients (n_coded, 3, length) float32."""
-    n, _, length = shape
-    res = _unpack_ints(cur, math.prod(shape), "coefficients")
-    return _predict_dequantise(res, n, length, pred.order, pred.a, pred.b, pred.c, np.float32(step))
+def _unpack_band(cur: Cursor, length: int, pred: Predictors, step: float | None, spatial: bool = True,
+                 trajectory_major: bool = False) -> np.ndarray:
+    """Inverse of _pack_band: integers (length, n_coded, 3), or with a step the dequantised
+    coefficients (length, 3 n_coded) float32."""
+    n = len(pred.order)
+    (width,) = cur.unpack("B", "coefficient width")
+    if width not in (1, 2, 4, 8):
+        raise cur.fail(f"coefficients have invalid integer width {width}")
+    planes = np.frombuffer(cur.take(width * 3 * length * n, "coefficients"), np.uint8)
+    ints = np.empty((0, 0, 0) if step else (length, n, 3), np.int64)
+    floats = np.empty((length, 3 * n) if step else (0, 0), np.float32)
+    _unpack_predicted(planes, width, length, pred.order, pred.a, pred.b, pred.c, spatial, trajectory_major,
+                      np.float32(step or 0.0), ints, floats)
+    return floats if step else ints
 
 
 @njit(cache=True)
-def _predict_dequantise(res, n, length, order, a, b, c, step):  # pragma: no cover - compiled
-    """Undo the parallelogram prediction of a (3, length, n) residual block and scale by the step."""
-    work = np.zeros((n + 1, 3 * length), np.int64)
-    out = np.empty((n, 3, length), np.float32)
-    for v in order:
-        av, bv, cv = a[v], b[v], c[v]
-        for i in range(3):
-            for j in range(length):
-                k = i * length + j
-                q = res[k * n + v] + work[av, k] + work[bv, k] - work[cv, k]
-                work[v, k] = q
-                out[v, i, j] = np.float32(q) * step
-    return out
+def _unpack_predicted(planes, width, length, order, a, b, c, spatial, trajectory_major, step, ints,
+                      floats):  # pragma: no cover - compiled
+    """Unzigzag the byte planes and undo the parallelogram prediction frame by frame, into ints
+    (length, n, 3) when it is not empty, else into floats (length, 3 n) scaled by the step."""
+    n = len(order)
+    count = 3 * length * n
+    z = _unzigzag(planes, width, count)
+    if not spatial:
+        a = b = c = np.full(n, n, np.int64)
+    work = np.zeros((n + 1, 3), np.int64)  # row n stays zero: the "no predictor" vertex
+    keep = ints.size > 0
+    for j in range(length):
+        for v in order:
+            av, bv, cv = a[v], b[v], c[v]
+            for i in range(3):
+                k = (v * 3 + i) * length + j if trajectory_major else (i * length + j) * n + v
+                q = z[k] + work[av, i] + work[bv, i] - work[cv, i]
+                work[v, i] = q
+                if keep:
+                    ints[j, v, i] = q
+                else:
+                    floats[j, 3 * v + i] = np.float32(q) * step
 
 
 def _dequantise(bands: list[np.ndarray], steps: np.ndarray) -> list[np.ndarray]:
-    return [q.astype(np.float32) * np.float32(s) for q, s in zip(bands, steps, strict=True)]
+    """Integer bands (length, n, 3) -> float32 coefficients (length, 3 n)."""
+    return [(q.astype(np.float32) * np.float32(s)).reshape(len(q), -1)
+            for q, s in zip(bands, steps, strict=True)]
+
+
+def _synthesis_taps(wavelet: str, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Nonzero samples of PyWavelets' periodised single-level inverse DWT of a unit approximation and a
+    unit detail coefficient 0 at output length n; coefficient k gives the same response shifted by 2k."""
+    unit = np.zeros(n // 2)
+    unit[0] = 1.0
+    ra = pywt.idwt(unit, np.zeros_like(unit), wavelet, mode="periodization")
+    rd = pywt.idwt(np.zeros_like(unit), unit, wavelet, mode="periodization")
+    pa, pd = np.flatnonzero(ra), np.flatnonzero(rd)
+    return pa, ra[pa].astype(np.float32), pd, rd[pd].astype(np.float32)
+
+
+@njit(cache=True)
+def _idwt_rows(a, d, pa, wa, pd, wd, rows):  # pragma: no cover - compiled
+    """One inverse level along axis 0 of (half, C) float32 rows, only the first `rows` output rows:
+    out[(p + 2k) mod n] += w a[k] for every tap (p, w), and the same for the details."""
+    half, cols = a.shape
+    n = 2 * half
+    out = np.zeros((rows, cols), np.float32)
+    for k in range(half):
+        for t in range(len(pa)):
+            r, w = (pa[t] + 2 * k) % n, wa[t]
+            if r < rows:
+                for col in range(cols):
+                    out[r, col] += w * a[k, col]
+        for t in range(len(pd)):
+            r, w = (pd[t] + 2 * k) % n, wd[t]
+            if r < rows:
+                for col in range(cols):
+                    out[r, col] += w * d[k, col]
+    return out
 
 
 def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray:
-    """Frames (F, n_coded, 3) float32 from dequantised bands (n_coded, 3, length); a missing band is zero."""
-    n = len(header.coded)
-    coeffs = [np.zeros((n, 3, length), np.float32) if c is None else c
+    """Frames (F, n_coded, 3) float32 from dequantised bands (length, 3 n_coded); a missing band is zero."""
+    cols = 3 * len(header.coded)
+    coeffs = [np.zeros((length, cols), np.float32) if c is None else c
               for c, length in zip(bands, header.band_lengths(), strict=True)]
-    if header.levels == 0:
-        signal = coeffs[0]
-    else:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            signal = pywt.waverec(coeffs, header.wavelet, mode="periodization", axis=-1)
-    return header.frames(np.ascontiguousarray(signal, dtype=np.float32))
+    signal = coeffs[0]
+    for j, d in enumerate(coeffs[1:], 1):
+        rows = header.n_frames if j == header.levels else 2 * len(d)  # the zero padding is never needed
+        signal = _idwt_rows(signal, d, *_synthesis_taps(header.wavelet, 2 * len(d)), rows)
+    return header.frames(signal)
+
+
+def _grid_frames(header: WvtHeader, levels: list[np.ndarray | None]) -> np.ndarray:
+    """Grid codec: integer level residuals -> frames (F, n_coded, 3) float32."""
+    q = inverse(levels, header.n_frames, header.levels, (len(header.coded), 3))
+    return (q * header.band_steps[0]).astype(np.float32)
 
 
 def _apply_residual(frames: np.ndarray, flat: np.ndarray, values: np.ndarray, grid: float) -> None:
@@ -231,11 +317,12 @@ def _head_raw(h: WvtHeader) -> bytes:
         len(h.coded), h.levels, len(name), name.ljust(16, b"\0"), h.tolerance, h.max_error, h.rms_error,
         h.padded_frames)
     coded_all = len(h.coded) == topo.n_vertices
-    return b"".join([
-        fixed, pack_topology(topo), np.asarray(h.times, "<f8").tobytes(), bytes([0 if coded_all else 1]),
-        np.asarray(h.band_steps, "<f8").tobytes(), struct.pack("<d", h.trend_step),
-        _pack_ints(residuals(h.ends, h.predictors()).transpose(1, 2, 0)),
-    ])
+    parts = [fixed, pack_topology(topo), np.asarray(h.times, "<f8").tobytes(), bytes([0 if coded_all else 1]),
+             np.asarray(h.band_steps, "<f8").tobytes()]
+    if not h.grid:
+        ends = residuals(h.ends, h.predictors()).transpose(1, 2, 0)
+        parts += [struct.pack("<d", h.trend_step), _pack_ints(ends)]
+    return b"".join(parts)
 
 
 def _residual_raw(flat: np.ndarray, values: np.ndarray, grid: float) -> bytes:
@@ -256,46 +343,71 @@ def _coded_vertices(anim: Animation) -> np.ndarray:
     return np.arange(anim.n_vertices)
 
 
-def encode(anim: Animation, tolerance: float = 1e-3, *, wavelet: str = "sym8", max_levels: int = 6,
-           level: int = 19) -> bytes:
-    """Compress an animation so that no decoded vertex is farther than `tolerance` metres from its input."""
+def encode(anim: Animation, tolerance: float = 1e-3, *, codec: str = "auto", wavelet: str = "sym8",
+           max_levels: int = 6, level: int = 19) -> bytes:
+    """Compress an animation so that no decoded vertex is farther than `tolerance` metres from its input.
+    codec "auto" keeps the smaller of the wavelet and the grid stream; "wavelet" or "grid" forces one."""
     if not 1e-6 <= tolerance <= 1.0:
         raise ValueError(f"tolerance must be between 1e-6 and 1 m, got {tolerance}")
     if not np.all(np.isfinite(anim.positions)):
         raise ValueError("positions contain NaN or infinity")
     if len(wavelet) > 16 or wavelet not in pywt.wavelist(kind="discrete"):
         raise ValueError(f"unknown discrete wavelet {wavelet!r}")
+    if codec not in ("auto", "wavelet", GRID):
+        raise ValueError(f"codec must be auto, wavelet or grid, got {codec!r}")
     coded = _coded_vertices(anim)
     x = anim.positions[:, coded]
-    f = anim.n_frames
-    levels, padded = _levels_for(f, wavelet, max_levels)
+    header = WvtHeader(anim.topology, np.asarray(anim.times, np.float64), coded, wavelet, 0, anim.n_frames,
+                       np.ones(1), tolerance, 0.0, 0.0, np.zeros((len(coded), 2, 3), np.int64), 1.0, 0)
+    header = replace(header, pred=header.predictors())
+    streams = []
+    if codec != GRID:
+        streams.append(_encode_wavelet(anim, header, x, max_levels, level))
+    if codec != "wavelet":
+        streams.append(_encode_grid(anim, header, x, max_levels, level))
+    streams = [data for data in streams if data is not None]
+    if not streams:  # float32 output cannot resolve a grid this fine
+        raise RuntimeError(f"internal error: the grid codec misses tolerance {tolerance}")
+    return min(streams, key=len)
+
+
+def _verified(anim: Animation, data: bytes, level: int) -> bytes | None:
+    """The stream with its measured errors stamped in, or None when the real decoder misses the bound."""
+    decoded = decode(data).animation.positions
+    achieved = max_vertex_error(decoded, anim.positions)
+    if achieved > read_header(data).tolerance:
+        return None
+    return _restamp(data, achieved, rms_vertex_error(decoded, anim.positions), level)
+
+
+def _encode_wavelet(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: int, level: int) -> bytes:
+    """Wavelet codec: step search at zstd level 3, then the winner at `level`, checked by decoding."""
+    f, tolerance = anim.n_frames, header.tolerance
+    levels, padded = _levels_for(f, header.wavelet, max_levels)
     trend_step = tolerance / 4
     ends = (np.rint(x[[0, -1]].astype(np.float64) / trend_step).astype(np.int64).transpose(1, 0, 2) if f
-            else np.zeros((len(coded), 2, 3), np.int64))
-    header = WvtHeader(anim.topology, np.asarray(anim.times, np.float64), coded, wavelet, levels, padded,
-                       np.ones(levels + 1), tolerance, 0.0, 0.0, ends, trend_step, 0)
-    header = replace(header, pred=header.predictors())
-    signal = np.zeros((len(coded), 3, padded), np.float32)
-    signal[:, :, :f] = (x - header.frames(signal)).transpose(1, 2, 0)  # frames(zeros) = the trend alone
+            else header.ends)
+    header = replace(header, levels=levels, padded_frames=padded, band_steps=np.ones(levels + 1), ends=ends,
+                     trend_step=trend_step)
+    signal = np.zeros((padded, len(header.coded), 3), np.float32)
+    signal[:f] = x - header.frames(signal.reshape(padded, -1))  # frames(zeros) = the trend alone
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        coeffs = (pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=-1)
+        coeffs = (pywt.wavedec(signal, header.wavelet, mode="periodization", level=levels, axis=0)
                   if levels else [signal])
-    pred = header.pred
-    sizes = {k: len(_encode_with_step(anim, header, pred, coeffs, x, tolerance * k, level=3))
+    sizes = {k: len(_encode_with_step(anim, header, coeffs, x, tolerance * k, level=3))
              for k in _SEARCH_FACTORS}
     best = tolerance * min(sizes, key=sizes.get)
     for margin in (1e-3, 1e-2, 1e-1):  # tighten the residual layer until the real decoder meets the bound
-        data = _encode_with_step(anim, header, pred, coeffs, x, best, level=level, margin=margin)
-        decoded = decode(data).animation.positions
-        achieved = max_vertex_error(decoded, anim.positions)
-        if achieved <= tolerance:
-            return _restamp(data, achieved, rms_vertex_error(decoded, anim.positions), level)
-    raise RuntimeError(f"internal error: decoded max error {achieved} exceeds tolerance {tolerance}")
+        data = _encode_with_step(anim, header, coeffs, x, best, level=level, margin=margin)
+        data = _verified(anim, data, level)
+        if data is not None:
+            return data
+    raise RuntimeError(f"internal error: decoded max error exceeds tolerance {tolerance}")
 
 
-def _encode_with_step(anim: Animation, header: WvtHeader, pred: Predictors, coeffs: list[np.ndarray],
-                      x: np.ndarray, step: float, *, level: int, margin: float = 1e-3) -> bytes:
+def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarray], x: np.ndarray,
+                      step: float, *, level: int, margin: float = 1e-3) -> bytes:
     """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance."""
     steps = np.full(header.levels + 1, step)
     bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
@@ -307,13 +419,49 @@ def _encode_with_step(anim: Animation, header: WvtHeader, pred: Predictors, coef
     grid = 2.0 * limit / math.sqrt(3.0)
     err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
     values = np.rint(err / grid).astype(np.int64)
-    chunks = [_chunk(_BAND, j, _pack_band(q, pred), level) for j, q in enumerate(bands)]
+    chunks = [_chunk(_BAND, j, _pack_band(q, header.pred), level) for j, q in enumerate(bands)]
     chunks.append(_chunk(_RESIDUAL, 0, _residual_raw(flat, values, grid), level))
+    return _stream(anim, header, chunks, level)
+
+
+def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int) -> bytes:
+    """Preamble + HEAD + the codec's chunks + the fields chunk."""
     if anim.topology.fields:
-        chunks.append(_chunk(_FIELDS, 0, _fields_raw(anim), level))
+        chunks = [*chunks, _chunk(_FIELDS, 0, _fields_raw(anim), level)]
     header = replace(header, n_chunks=len(chunks) + 1)
     head = _chunk(_HEAD, 0, _head_raw(header), level)
     return _PREAMBLE.pack(MAGIC, VERSION, 0, len(chunks) + 1) + head + b"".join(chunks)
+
+
+_LAYOUTS = ((True, False), (True, True), (False, False), (False, True))  # (spatial, trajectory-major)
+
+
+def _grid_level(q: np.ndarray, pred: Predictors, level: int) -> bytes:
+    """One grid-codec level: the smallest of the four layouts, as a flags byte + packed integers."""
+    raws = [bytes([int(sp) | 2 * int(tm)]) + _pack_band(q, pred, sp, tm) for sp, tm in _LAYOUTS]
+    sizes = [len(zstandard.ZstdCompressor(level=level).compress(r)) for r in raws]
+    return raws[int(np.argmin(sizes))]
+
+
+def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: int,
+                 level: int) -> bytes | None:
+    """Grid codec: positions on a grid of 2 tol / sqrt(3) (a 0.1 % margin), hierarchical temporal
+    prediction with the depth chosen at zstd level 3 (or `level` on small animations), checked by decoding."""
+    f = anim.n_frames
+    grid = 2.0 * header.tolerance * (1.0 - 1e-3) / math.sqrt(3.0)
+    q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
+    trial = level if q.size <= 1 << 20 else 3
+    best = None
+    for depth in sorted({depth_for(f, k) for k in range(min(2, max_levels), max_levels + 1)}):
+        raws = [_grid_level(r, header.pred, trial) for r in forward(q, depth)]
+        size = sum(len(zstandard.ZstdCompressor(level=trial).compress(r)) for r in raws)
+        if best is None or size < best[0]:
+            best = (size, depth, raws)
+    _size, depth, raws = best
+    header = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
+                     trend_step=grid)
+    chunks = [_chunk(_LEVEL, j, raw, level) for j, raw in enumerate(raws)]
+    return _verified(anim, _stream(anim, header, chunks, level), level)
 
 
 def _restamp(data: bytes, max_error: float, rms_error: float, level: int) -> bytes:
@@ -331,7 +479,8 @@ def _restamp(data: bytes, max_error: float, rms_error: float, level: int) -> byt
 
 
 def _chunks(data: bytes | memoryview, path: str | Path | None, partial: bool):
-    """Yield (tag, index, decompressed payload) in order; stops at a cut chunk when partial."""
+    """Yield (chunk count, major version), then (tag, index, decompressed payload) in order; stops at a
+    cut chunk when partial."""
     cur = Cursor(data, path, "preamble")
     magic, major, _minor, n_chunks = cur.unpack(_PREAMBLE.format[1:], "preamble")
     if magic != MAGIC:
@@ -339,7 +488,7 @@ def _chunks(data: bytes | memoryview, path: str | Path | None, partial: bool):
     if major > VERSION:
         raise cur.fail(f"written by a newer .wvt format version {major}; "
                        f"this efabric reads version {VERSION}")
-    yield n_chunks
+    yield n_chunks, major
     for k in range(n_chunks):
         cur.what = f"chunk {k}"
         if partial and len(data) - cur.pos < _CHUNK.size:
@@ -362,14 +511,16 @@ def _chunks(data: bytes | memoryview, path: str | Path | None, partial: bool):
         raise cur.fail(f"{len(data) - cur.pos} unexpected bytes after the last chunk")
 
 
-def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int) -> WvtHeader:
+def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int, major: int) -> WvtHeader:
     cur = Cursor(raw, path, "HEAD chunk")
     (n, m, n_pieces, n_fields, n_frames, n_coded, levels, name_len, name, tolerance, max_error, rms_error,
      padded) = cur.unpack(_HEAD_FIXED.format[1:], "fixed header")
     wavelet = name[:name_len].decode("ascii", errors="replace")
-    if wavelet not in pywt.wavelist(kind="discrete"):
+    grid = wavelet == GRID and major >= 2
+    if not grid and wavelet not in pywt.wavelist(kind="discrete"):
         raise cur.fail(f"unknown wavelet {wavelet!r}")
-    if levels > 30 or padded != -(-n_frames // (1 << levels)) * (1 << levels) or n_frames == 0 and padded:
+    wanted = n_frames if grid else -(-n_frames // (1 << levels)) * (1 << levels) if n_frames else 0
+    if levels > 30 or padded != wanted:
         raise cur.fail("inconsistent frame count, padding and decomposition depth")
     topo = unpack_topology(cur, n, m, n_pieces, n_fields)
     times = cur.array("<f8", (n_frames,), "times")
@@ -380,16 +531,18 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int) -> WvtHeader
     steps = cur.array("<f8", (levels + 1,), "band steps")
     if not np.all(np.isfinite(steps) & (steps > 0)):
         raise cur.fail("band steps must be positive")
-    (trend_step,) = cur.unpack("d", "trend step")
+    (trend_step,) = (steps[0],) if grid else cur.unpack("d", "trend step")
     if not (math.isfinite(trend_step) and trend_step > 0):
         raise cur.fail("trend step must be positive")
-    needed = levels + 3 + (1 if n_fields else 0)
+    needed = levels + (2 if grid else 3) + (1 if n_fields else 0)
     if n_chunks != needed:
         raise cur.fail(f"stream declares {n_chunks} chunks; {levels} levels need {needed}")
     header = WvtHeader(topo, times, coded, wavelet, levels, padded, steps, tolerance, max_error, rms_error,
                        np.zeros((n_coded, 2, 3), np.int64), trend_step, n_chunks)
-    res = _unpack_ints(cur, n_coded * 6, "trend ends").reshape(2, 3, n_coded).transpose(2, 0, 1)
     pred = header.predictors()
+    if grid:
+        return replace(header, pred=pred)
+    res = _unpack_ints(cur, n_coded * 6, "trend ends").reshape(2, 3, n_coded).transpose(2, 0, 1)
     return replace(header, ends=reconstruct(res, pred), pred=pred)
 
 
@@ -397,7 +550,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
     """Decode a .wvt stream. With partial=True a stream cut anywhere after the HEAD chunk decodes
     to the coarser animation its whole chunks describe; otherwise a cut stream is a FormatError."""
     stream = _chunks(data, path, partial)
-    n_chunks = next(stream)
+    n_chunks, major = next(stream)
     header = None
     bands: list[np.ndarray | None] = []
     residual = None
@@ -409,13 +562,19 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
             raise FormatError(f"found chunk {tag!r} {index} where {expected[0]!r} {expected[1]} belongs",
                               path=path, item=f"chunk {read}")
         if header is None:
-            header = _parse_head(raw, path, n_chunks)
+            header = _parse_head(raw, path, n_chunks, major)
             pred = header.predictors()
             bands = [None] * (header.levels + 1)
         elif tag == _BAND:
             cur = Cursor(raw, path, f"band {index}")
-            shape = (len(header.coded), 3, header.band_lengths()[index])
-            bands[index] = _unpack_band(cur, shape, pred, header.band_steps[index])
+            bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, header.band_steps[index])
+        elif tag == _LEVEL:
+            cur = Cursor(raw, path, f"level {index}")
+            (flags,) = cur.unpack("B", "layout flags")
+            if flags > 3:
+                raise cur.fail(f"unknown layout flags {flags}")
+            bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, None, bool(flags & 1),
+                                        bool(flags & 2))
         elif tag == _RESIDUAL:
             residual = _parse_residual(Cursor(raw, path, "residual"), header)
         else:
@@ -426,7 +585,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
         read += 1
     if header is None:
         raise FormatError("truncated before the end of the HEAD chunk", path=path, item="HEAD chunk")
-    frames = _synthesise(header, bands)
+    frames = _grid_frames(header, bands) if header.grid else _synthesise(header, bands)
     if residual is not None:
         _apply_residual(frames, *residual)
     topo = header.topology
@@ -439,11 +598,11 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
 def read_header(data: bytes | memoryview, *, path: str | Path | None = None) -> WvtHeader:
     """Only the HEAD chunk: topology, times and the codec figures."""
     stream = _chunks(data, path, partial=True)
-    n_chunks = next(stream)
+    n_chunks, major = next(stream)
     for tag, _index, raw in stream:
         if tag != _HEAD:
             break
-        return _parse_head(raw, path, n_chunks)
+        return _parse_head(raw, path, n_chunks, major)
     raise FormatError("truncated or damaged before the end of the HEAD chunk", path=path, item="HEAD chunk")
 
 
@@ -452,8 +611,8 @@ def _expected_chunk(read: int, header: WvtHeader | None) -> tuple[bytes, int]:
         return (_HEAD, 0)
     k = read - 1
     if k <= header.levels:
-        return (_BAND, k)
-    return (_RESIDUAL, 0) if k == header.levels + 1 else (_FIELDS, 0)
+        return (_LEVEL if header.grid else _BAND, k)
+    return (_RESIDUAL, 0) if k == header.levels + 1 and not header.grid else (_FIELDS, 0)
 
 
 def _parse_residual(cur: Cursor, header: WvtHeader) -> tuple[np.ndarray, np.ndarray, float]:
