@@ -62,7 +62,9 @@ def test_import_json_figures(tmp_path, capsys):
     assert band["grain_deg"] == pytest.approx(90.0)
     project = load_project(tmp_path / "s")
     assert project.config.regularise.spacing == 0.03
-    assert len(project.pattern.piece("waistband").belt_points) == 37
+    band_piece = project.pattern.piece("waistband")
+    top = np.flatnonzero(np.isclose(band_piece.outline[:, 1], band_piece.outline[:, 1].max()))
+    assert sorted(band_piece.belt_points) == top.tolist()  # the whole top edge, regularised
 
 
 def test_points_per_side_gives_that_many_points_on_each_side(tmp_path, capsys):
