@@ -181,7 +181,7 @@ def measure(name: str, anim: Animation) -> dict:
     frames_v = anim.n_frames * anim.n_vertices
     row = {
         "sequence": name, "vertices": anim.n_vertices, "frames": anim.n_frames,
-        "raw_bytes": raw, "wvt_bytes": len(data), "ratio_vs_raw": raw / len(data),
+        "codec": wvt.read_header(data).wavelet, "raw_bytes": raw, "wvt_bytes": len(data), "ratio_vs_raw": raw / len(data),
         "b0_zstd_raw_bytes": b0, "b0_ratio": raw / b0, "b1_grid_order2_bytes": b1, "b1_ratio": raw / b1,
         "gain_vs_b0": b0 / len(data), "gain_vs_b1": b1 / len(data),
         "max_error_mm": 1e3 * max_vertex_error(dec, anim.positions),
@@ -202,7 +202,7 @@ def rate_distortion(name: str, anim: Animation) -> list[dict]:
         dec = wvt.decode(data).animation.positions
         b1, b1_pos = grid_order2(anim, mm * 1e-3)
         rows.append({
-            "sequence": name, "tolerance_mm": mm, "bpvf": 8 * len(data) / frames_v,
+            "sequence": name, "tolerance_mm": mm, "codec": wvt.read_header(data).wavelet, "bpvf": 8 * len(data) / frames_v,
             "ratio_vs_raw": raw_float32_bytes(anim) / len(data),
             "max_error_mm": 1e3 * max_vertex_error(dec, anim.positions),
             "rms_error_mm": 1e3 * rms_vertex_error(dec, anim.positions),
@@ -215,7 +215,8 @@ def rate_distortion(name: str, anim: Animation) -> list[dict]:
 def decode_speed(anim: Animation, repeats: int = 3) -> dict:
     data = wvt.encode(anim, 1e-3, level=9)
     best = min(_timed(lambda: wvt.decode(data)) for _ in range(repeats))
-    return {"vertices": anim.n_vertices, "frames": anim.n_frames, "decode_s": best,
+    return {"vertices": anim.n_vertices, "frames": anim.n_frames, "codec": wvt.read_header(data).wavelet,
+            "decode_s": best,
             "frames_per_s": anim.n_frames / best, "bytes": len(data)}
 
 
@@ -248,18 +249,18 @@ def main() -> None:
         return
     print("At 1 mm maximum vertex error (ratios vs raw float32 = 96 bpvf)")
     _table(table, [("sequence", "sequence", ""), ("vertices", "vertices", "d"), ("frames", "frames", "d"),
-                   ("wvt", "ratio_vs_raw", ".1f"), ("B0 zstd", "b0_ratio", ".2f"),
+                   ("codec", "codec", ""), ("wvt", "ratio_vs_raw", ".1f"), ("B0 zstd", "b0_ratio", ".2f"),
                    ("B1 grid2", "b1_ratio", ".1f"),
                    ("vs B0", "gain_vs_b0", ".1f"), ("vs B1", "gain_vs_b1", ".2f"),
                    ("max mm", "max_error_mm", ".3f"), ("rms mm", "rms_error_mm", ".3f"),
                    ("KG %", "kg_error_pct", ".3f"), ("bpvf", "bpvf", ".2f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                    ("enc s", "encode_s", ".1f")])
     print("\nRate-distortion, cape-wind (wvt vs B1 at the same maximum error)")
-    _table(rd, [("tol mm", "tolerance_mm", ".1f"), ("bpvf", "bpvf", ".2f"), ("ratio", "ratio_vs_raw", ".1f"),
+    _table(rd, [("tol mm", "tolerance_mm", ".1f"), ("codec", "codec", ""), ("bpvf", "bpvf", ".2f"), ("ratio", "ratio_vs_raw", ".1f"),
                 ("max mm", "max_error_mm", ".3f"), ("rms mm", "rms_error_mm", ".3f"),
                 ("KG %", "kg_error_pct", ".3f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                 ("B1 KG %", "b1_kg_error_pct", ".3f")])
-    print(f"\nDecode: {speed['vertices']} vertices x {speed['frames']} frames in "
+    print(f"\nDecode ({speed['codec']} codec): {speed['vertices']} vertices x {speed['frames']} frames in "
           f"{speed['decode_s'] * 1e3:.1f} ms = {speed['frames_per_s']:.0f} frames/s")
 
 

@@ -413,15 +413,19 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
     bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
     approx = _synthesise(header, _dequantise(bands, steps))
+    chunks = [_chunk(_BAND, j, _pack_band(q, header.pred), level) for j, q in enumerate(bands)]
+    chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin)), level))
+    return _stream(anim, header, chunks, level)
+
+
+def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float) -> bytes:
+    """RESD payload: every (frame, vertex) of approx farther than limit from x, moved onto a grid of
+    2 limit / sqrt(3) around x (so within limit)."""
     miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
-    limit = header.tolerance * (1.0 - margin)
     flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
     grid = 2.0 * limit / math.sqrt(3.0)
     err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
-    values = np.rint(err / grid).astype(np.int64)
-    chunks = [_chunk(_BAND, j, _pack_band(q, header.pred), level) for j, q in enumerate(bands)]
-    chunks.append(_chunk(_RESIDUAL, 0, _residual_raw(flat, values, grid), level))
-    return _stream(anim, header, chunks, level)
+    return _residual_raw(flat, np.rint(err / grid).astype(np.int64), grid)
 
 
 def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int) -> bytes:
@@ -433,6 +437,7 @@ def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int)
     return _PREAMBLE.pack(MAGIC, VERSION, 0, len(chunks) + 1) + head + b"".join(chunks)
 
 
+_GRID_SCALES = (1.0, 1.1, 1.2, 1.3, 1.45)  # grid coarsening factors tried (1: no residuals needed)
 _LAYOUTS = ((True, False), (True, True), (False, False), (False, True))  # (spatial, trajectory-major)
 
 
@@ -445,23 +450,31 @@ def _grid_level(q: np.ndarray, pred: Predictors, level: int) -> bytes:
 
 def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: int,
                  level: int) -> bytes | None:
-    """Grid codec: positions on a grid of 2 tol / sqrt(3) (a 0.1 % margin), hierarchical temporal
-    prediction with the depth chosen at zstd level 3 (or `level` on small animations), checked by decoding."""
-    f = anim.n_frames
-    grid = 2.0 * header.tolerance * (1.0 - 1e-3) / math.sqrt(3.0)
-    q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
-    trial = level if q.size <= 1 << 20 else 3
-    best = None
-    for depth in sorted({depth_for(f, k) for k in range(min(2, max_levels), max_levels + 1)}):
-        raws = [_grid_level(r, header.pred, trial) for r in forward(q, depth)]
-        size = sum(len(zstandard.ZstdCompressor(level=trial).compress(r)) for r in raws)
-        if best is None or size < best[0]:
-            best = (size, depth, raws)
-    _size, depth, raws = best
-    header = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
-                     trend_step=grid)
-    chunks = [_chunk(_LEVEL, j, raw, level) for j, raw in enumerate(raws)]
-    return _verified(anim, _stream(anim, header, chunks, level), level)
+    """Grid codec: positions on a grid of k 2 tol / sqrt(3), hierarchical temporal prediction, and the
+    residual layer for the few vertices that a grid coarser than k = 1 leaves beyond the tolerance.
+    Depth (at k = 1) and then k are chosen at zstd level 3 (or `level` on small animations)."""
+    f, tolerance = anim.n_frames, header.tolerance
+    trial = level if x.size <= 1 << 20 else 3
+    depths = sorted({depth_for(f, k) for k in range(min(2, max_levels), max_levels + 1)})
+
+    def candidate(scale: float, depth: int, lvl: int, margin: float = 1e-3) -> bytes:
+        grid = 2.0 * tolerance * (1.0 - margin) * scale / math.sqrt(3.0)
+        q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
+        h = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
+                    trend_step=grid)
+        chunks = [_chunk(_LEVEL, j, _grid_level(r, h.pred, lvl), lvl)
+                  for j, r in enumerate(forward(q, depth))]
+        approx = (q * grid).astype(np.float32)  # what _grid_frames decodes
+        chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, tolerance * (1.0 - margin)), lvl))
+        return _stream(anim, h, chunks, lvl)
+
+    depth = min(depths, key=lambda d: len(candidate(1.0, d, trial)))
+    scale = min(_GRID_SCALES, key=lambda k: len(candidate(k, depth, trial)))
+    for margin in (1e-3, 1e-2, 1e-1):
+        data = _verified(anim, candidate(scale, depth, level, margin), level)
+        if data is not None:
+            return data
+    return None
 
 
 def _restamp(data: bytes, max_error: float, rms_error: float, level: int) -> bytes:
@@ -534,7 +547,7 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int, major: int) 
     (trend_step,) = (steps[0],) if grid else cur.unpack("d", "trend step")
     if not (math.isfinite(trend_step) and trend_step > 0):
         raise cur.fail("trend step must be positive")
-    needed = levels + (2 if grid else 3) + (1 if n_fields else 0)
+    needed = levels + 3 + (1 if n_fields else 0)
     if n_chunks != needed:
         raise cur.fail(f"stream declares {n_chunks} chunks; {levels} levels need {needed}")
     header = WvtHeader(topo, times, coded, wavelet, levels, padded, steps, tolerance, max_error, rms_error,
@@ -612,7 +625,7 @@ def _expected_chunk(read: int, header: WvtHeader | None) -> tuple[bytes, int]:
     k = read - 1
     if k <= header.levels:
         return (_LEVEL if header.grid else _BAND, k)
-    return (_RESIDUAL, 0) if k == header.levels + 1 and not header.grid else (_FIELDS, 0)
+    return (_RESIDUAL, 0) if k == header.levels + 1 else (_FIELDS, 0)
 
 
 def _parse_residual(cur: Cursor, header: WvtHeader) -> tuple[np.ndarray, np.ndarray, float]:
