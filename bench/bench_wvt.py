@@ -181,7 +181,8 @@ def measure(name: str, anim: Animation) -> dict:
     frames_v = anim.n_frames * anim.n_vertices
     row = {
         "sequence": name, "vertices": anim.n_vertices, "frames": anim.n_frames,
-        "codec": wvt.read_header(data).wavelet, "raw_bytes": raw, "wvt_bytes": len(data), "ratio_vs_raw": raw / len(data),
+        "codec": wvt.read_header(data).wavelet,
+        "raw_bytes": raw, "wvt_bytes": len(data), "ratio_vs_raw": raw / len(data),
         "b0_zstd_raw_bytes": b0, "b0_ratio": raw / b0, "b1_grid_order2_bytes": b1, "b1_ratio": raw / b1,
         "gain_vs_b0": b0 / len(data), "gain_vs_b1": b1 / len(data),
         "max_error_mm": 1e3 * max_vertex_error(dec, anim.positions),
@@ -202,7 +203,8 @@ def rate_distortion(name: str, anim: Animation) -> list[dict]:
         dec = wvt.decode(data).animation.positions
         b1, b1_pos = grid_order2(anim, mm * 1e-3)
         rows.append({
-            "sequence": name, "tolerance_mm": mm, "codec": wvt.read_header(data).wavelet, "bpvf": 8 * len(data) / frames_v,
+            "sequence": name, "tolerance_mm": mm, "codec": wvt.read_header(data).wavelet,
+            "bpvf": 8 * len(data) / frames_v,
             "ratio_vs_raw": raw_float32_bytes(anim) / len(data),
             "max_error_mm": 1e3 * max_vertex_error(dec, anim.positions),
             "rms_error_mm": 1e3 * rms_vertex_error(dec, anim.positions),
@@ -256,7 +258,8 @@ def main() -> None:
                    ("KG %", "kg_error_pct", ".3f"), ("bpvf", "bpvf", ".2f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                    ("enc s", "encode_s", ".1f")])
     print("\nRate-distortion, cape-wind (wvt vs B1 at the same maximum error)")
-    _table(rd, [("tol mm", "tolerance_mm", ".1f"), ("codec", "codec", ""), ("bpvf", "bpvf", ".2f"), ("ratio", "ratio_vs_raw", ".1f"),
+    _table(rd, [("tol mm", "tolerance_mm", ".1f"), ("codec", "codec", ""), ("bpvf", "bpvf", ".2f"),
+                ("ratio", "ratio_vs_raw", ".1f"),
                 ("max mm", "max_error_mm", ".3f"), ("rms mm", "rms_error_mm", ".3f"),
                 ("KG %", "kg_error_pct", ".3f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                 ("B1 KG %", "b1_kg_error_pct", ".3f")])
