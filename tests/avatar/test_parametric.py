@@ -10,7 +10,7 @@ from scipy.spatial import ConvexHull
 
 from efabric.avatar.landmarks import detect_landmarks
 from efabric.avatar.parametric import bundled_path, default_avatar, female, generate_body, male
-from efabric.garment.body_profile import slice_segments
+from efabric.avatar.sections import slice_segments
 
 ORDER = ["ankle_left", "crotch", "hip", "waist", "bust", "armpit", "shoulder_left", "neck", "head_top"]
 

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from efabric.avatar.body import BodySection
-from efabric.garment.body_profile import polar_profile, slice_segments
+from efabric.avatar.sections import polar_profile, slice_segments
 
 HAND_LENGTH = 0.108  # of stature: wrist crease to fingertip (anthropometric average)
 N_SLICES = 240

@@ -97,14 +97,14 @@ class Dresser:
         if len(run.belt):
             body.mark_sticky(run.belt)
         self.body = body
-        handlers = [body]
+        handlers = []
         if s.collision.self_collision:
             layers = SelfCollider(model, s.collision.thickness)
             if len(run.pairs):
                 layers.ignore(np.unique(run.pairs))
             self.solver.forces.append(layers)
             handlers.append(layers)
-        self.collision = CollisionSet(handlers)
+        self.collision = CollisionSet([*handlers, body])  # the body last: it has the final word
 
     def _joining(self) -> bool:
         """Still in the seam-joining phase: pairs open and within the closing time."""
