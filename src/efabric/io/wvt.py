@@ -452,17 +452,20 @@ def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: 
                  level: int) -> bytes | None:
     """Grid codec: positions on a grid of k 2 tol / sqrt(3), hierarchical temporal prediction, and the
     residual layer for the few vertices that a grid coarser than k = 1 leaves beyond the tolerance.
-    Depth (at k = 1) and then k are chosen at zstd level 3 (or `level` on small animations)."""
+    Depth (at k = 1), then k, and each level's layout are chosen at zstd level 3 (or `level` on small
+    animations)."""
     f, tolerance = anim.n_frames, header.tolerance
     trial = level if x.size <= 1 << 20 else 3
     depths = sorted({depth_for(f, k) for k in range(min(2, max_levels), max_levels + 1)})
+    if trial != level:  # a large animation: long enough for the deepest levels, spare the search
+        depths = depths[-1:]
 
     def candidate(scale: float, depth: int, lvl: int, margin: float = 1e-3) -> bytes:
         grid = 2.0 * tolerance * (1.0 - margin) * scale / math.sqrt(3.0)
         q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
         h = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
                     trend_step=grid)
-        chunks = [_chunk(_LEVEL, j, _grid_level(r, h.pred, lvl), lvl)
+        chunks = [_chunk(_LEVEL, j, _grid_level(r, h.pred, trial), lvl)
                   for j, r in enumerate(forward(q, depth))]
         approx = (q * grid).astype(np.float32)  # what _grid_frames decodes
         chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, tolerance * (1.0 - margin)), lvl))
