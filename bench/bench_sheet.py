@@ -64,21 +64,21 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
         options = {"strict": False, "max_newton": 3, "newton_tol": 1e-3, "lagged": [BendingForce(model)]}
         ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
         stepper = ImplicitEuler(model, forces, **options)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         end = simulate(stepper, model.state(x0), seconds, dt)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         extra = {"steps": end.info["step"], "newton_iterations": end.info["newton_total"],
                  "factorizations": end.info["factorizations"], "unconverged_steps": end.info["unconverged"]}
     else:
         forces = [MembraneForce(model), BendingForce(model), Gravity(model)]
         integrate_ode(model, forces, model.state(x0), 1e-4, precision=1e-3)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         end = integrate_ode(model, forces, model.state(x0), seconds, method="BDF", precision=1e-4)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         dt = float("nan")
         extra = {"rhs_evaluations": end.info["nfev"], "jacobians": end.info["njev"],
                  "factorizations": end.info["nlu"]}
-    return {"x": end.x, "wall": wall, "dt": dt, **extra}
+    return {"x": end.x, "wall": wall, "cpu": cpu, "dt": dt, **extra}
 
 
 def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int) -> dict:
@@ -107,13 +107,13 @@ def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int)
     ts.setValueUInt(pbd.TimeStepController.NUM_SUB_STEPS, substeps)
     ts.setValueUInt(pbd.TimeStepController.MAX_ITERATIONS, iterations)
     steps = int(round(seconds / dt))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         ts.step(model)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     q = np.array([pd.getPosition(i) for i in range(len(verts))])
-    return {"x": np.column_stack([q[:, 0], q[:, 2], q[:, 1]]), "wall": wall, "dt": dt, "steps": steps,
-            "iterations_per_substep": iterations, "substeps": substeps}
+    return {"x": np.column_stack([q[:, 0], q[:, 2], q[:, 1]]), "wall": wall, "cpu": cpu, "dt": dt,
+            "steps": steps, "iterations_per_substep": iterations, "substeps": substeps}
 
 
 def _flex_xml(n: int, timestep: float, pins: str) -> str:
@@ -146,13 +146,13 @@ def run_mujoco(n: int, timestep: float, seconds: float) -> dict:
     model = mujoco.MjModel.from_xml_string(_flex_xml(n, timestep, " ".join(str(order[i]) for i in pins)))
     data = mujoco.MjData(model)
     steps = int(round(seconds / timestep))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         mujoco.mj_step(model, data)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     x = data.flexvert_xpos[order].copy()
     resets = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # instability resets the state
-    return {"x": x, "wall": wall, "dt": timestep, "steps": steps, "unstable_resets": resets}
+    return {"x": x, "wall": wall, "cpu": cpu, "dt": timestep, "steps": steps, "unstable_resets": resets}
 
 
 def worker(args) -> None:
@@ -223,13 +223,14 @@ def main() -> None:
                 row["corner_height_error"] = abs(row["corner_height"] - ref)
             if ours and "wall" in row and not name.startswith("efabric"):
                 row["efabric_wall_over_this"] = ours / row["wall"]
+                row["efabric_cpu_over_this"] = runs["efabric implicit"]["cpu"] / row["cpu"]
             rows.append({"simulator": name, "size": f"{n}x{n}", **row})
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    cols = ["simulator", "size", "vertices", "dt", "steps", "newton_iterations", "wall",
+    cols = ["simulator", "size", "vertices", "dt", "steps", "newton_iterations", "wall", "cpu",
             "sim_seconds_per_wall_second", "peak_memory_mb", "mean_edge_strain", "corner_height",
-            "corner_height_error", "efabric_wall_over_this"]
+            "corner_height_error", "efabric_wall_over_this", "efabric_cpu_over_this"]
     print(" | ".join(cols))
     for r in rows:
         if "error" in r:
