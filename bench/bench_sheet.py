@@ -94,7 +94,8 @@ def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int)
     pd = model.getParticles()
     area = np.zeros(len(verts))
     p = verts[tris]
-    a = 0.5 * np.abs(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    e, f = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    a = 0.5 * np.abs(e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0])
     np.add.at(area, tris.ravel(), np.repeat(a / 3.0, 3))
     for i, m in enumerate(area * DENSITY):
         pd.setMass(i, 0.0 if i in pins else float(m))
