@@ -455,7 +455,7 @@ def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: 
     Depth (at k = 1), then k, and each level's layout are chosen at zstd level 3 (or `level` on small
     animations)."""
     f, tolerance = anim.n_frames, header.tolerance
-    trial = level if x.size <= 1 << 20 else 3
+    trial = level if x.size <= 1 << 18 else 3
     depths = sorted({depth_for(f, k) for k in range(min(2, max_levels), max_levels + 1)})
     if trial != level:  # a large animation: long enough for the deepest levels, spare the search
         depths = depths[-1:]
