@@ -232,6 +232,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     ap.add_argument("--quick", action="store_true", help="shorter sequences (a smoke run)")
+    ap.add_argument("--trj", nargs="*", default=[], help="also measure these trajectories (e.g. the demo's)")
     args = ap.parse_args()
     frames = 150 if args.quick else 600
     seqs = {"cape-wind 40x40": pbd_cloth(40, 1.2, frames, 30.0, "cape"),
@@ -241,6 +242,8 @@ def main() -> None:
         seqs["implicit-drape 17x17"] = drape
     else:
         print("(efabric.physics mechanics core not in the tree: implicit drape skipped)", file=sys.stderr)
+    for path in args.trj:
+        seqs[Path(path).name] = read_trj(path)
     table = [measure(k, a) for k, a in seqs.items()]
     rd = rate_distortion("cape-wind 40x40", seqs["cape-wind 40x40"])
     big = upsample(seqs["cape-wind 40x40"], 40, 100)
