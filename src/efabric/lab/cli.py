@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from efabric.lab.figures import save_figure
+
 lab_app = typer.Typer(help="Virtual fabric laboratory: run standard fabric tests.", no_args_is_help=True)
 
 
@@ -63,9 +65,6 @@ def _resolve_material(spec: str):
 
 def _plot_tensile(result, path: str) -> None:
     """Stress-strain plot (loading and unloading) written atomically to `path`."""
-    import os
-    import tempfile
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,16 +79,7 @@ def _plot_tensile(result, path: str) -> None:
     ax.set_title(f"tensile, {result.angle_deg:g} deg from warp")
     ax.legend()
     fig.tight_layout()
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=folder)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    save_figure(fig, path)
 
 
 @lab_app.command("tensile")
