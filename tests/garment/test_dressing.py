@@ -59,3 +59,8 @@ def test_two_seamed_rectangles_close_into_a_tube():
     assert len(run.model.hinges) > len(cloth.model.hinges)
     assert np.all(np.isfinite(run.state.x))
     assert count_inside(run.state.x, body.vertices, body.faces) == 0
+    # each eliminated particle follows an original one that is kept, at the same place
+    rep = run.original_survivor()
+    kept = rep == np.arange(len(rep))
+    assert kept.sum() == run.model.n_vertices and np.all(kept[rep])
+    assert np.array_equal(run.original_positions()[rep], run.original_positions())

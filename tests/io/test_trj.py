@@ -135,3 +135,19 @@ def test_bounded_fuzz_loop(tmp_path, make_cloth, fuzz):
             assert anim.n_frames <= 6  # a cut file keeps only its whole frames
         except FormatError as err:
             assert f"c{k}.trj" in str(err)
+
+
+def test_survivor_map_set_after_frames_were_written(tmp_path, cloth):
+    path = tmp_path / "merged.trj"
+    survivor = np.arange(cloth.n_vertices)
+    survivor[5] = 2  # vertex 5 was merged into vertex 2 during the run
+    with TrajectoryWriter(path, cloth.topology) as w:
+        for k in range(3):
+            w.write(float(cloth.times[k]), cloth.positions[k], {n: v[k] for n, v in cloth.fields.items()})
+        w.set_survivor(survivor)
+        w.write(float(cloth.times[3]), cloth.positions[3], {n: v[3] for n, v in cloth.fields.items()})
+    back = TrajectoryReader(path)
+    assert len(back) == 4 and np.array_equal(back.topology.survivor, survivor)
+    assert np.array_equal(back[3], cloth.positions[3])
+    with pytest.raises(ValueError):
+        TrajectoryWriter(tmp_path / "x.trj", cloth.topology).set_survivor(survivor[:-1])

@@ -45,6 +45,12 @@ class DressingRun:
     steps: int = 0
     newton: int = 0
 
+    def original_survivor(self) -> np.ndarray:
+        """For each original particle, the original particle it now moves with (itself if kept)."""
+        rep = np.full(self.model.n_vertices, len(self.survivor), dtype=np.int64)
+        np.minimum.at(rep, self.survivor, np.arange(len(self.survivor)))
+        return rep[self.survivor]
+
     def original_positions(self) -> np.ndarray:
         """Positions of every original particle (n_original, 3)."""
         return self.state.x[self.survivor]

@@ -91,6 +91,7 @@ def run_dressing(
     with TrajectoryWriter(trj, topology) as writer:
         dresser.simulate(sim.duration, sim.time_step, sim.frame_rate,
                          on_frame=lambda t, x: writer.write(t, x.astype(np.float32)), progress=progress)
+        writer.set_survivor(dresser.run.original_survivor())
     wall = time.perf_counter() - wall0
     run = dresser.run
     x = run.state.x

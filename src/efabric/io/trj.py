@@ -11,6 +11,7 @@ import os
 import struct
 import zlib
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -163,6 +164,18 @@ class TrajectoryWriter:
             os.fsync(self._file.fileno())
         self._last_time = time
         self.n_frames += 1
+
+    def set_survivor(self, survivor: np.ndarray) -> None:
+        """Rewrite the header's survivor map in place (seams merge while frames are written)."""
+        topology = replace(self.topology, survivor=np.asarray(survivor, dtype=np.int64))
+        head = _header(topology)
+        if len(head) != len(_header(self.topology)):
+            raise ValueError("a survivor map must keep the vertex count")
+        self._file.seek(0)
+        self._file.write(head)
+        self._file.seek(0, os.SEEK_END)
+        self._file.flush()
+        self.topology = topology
 
     def close(self) -> None:
         self._file.close()
