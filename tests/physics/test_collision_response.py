@@ -87,3 +87,20 @@ def test_moving_body_carries_a_point_it_sweeps_over():
     x, out = col.end_step(x0, x0.copy(), vel, DT)
     assert np.isclose(x[0, 2], 0.2 + 4e-3)
     assert np.isclose(out[0, 2], 0.2 / DT)  # leaves with the body's normal velocity
+
+
+def test_stuck_points_survive_renumbering_after_a_seam_merge():
+    v, f = plane_body()
+    old = BodyCollider(v, f, thickness=4e-3, friction=0.0)
+    old.mark_sticky(np.array([0, 1, 2]))
+    x = np.array([[0.1, 0.2, 0.002], [0.5, 0.5, 0.3], [-0.3, 0.1, 0.003]])
+    old.begin_step(x, np.zeros_like(x), DT, VertexConstraints.free(3))
+    assert list(old.stuck_tri >= 0) == [True, False, True]
+    new = BodyCollider(v, f, thickness=4e-3, friction=0.0)
+    survivor = np.array([0, 1, 1])  # vertex 2 merged into vertex 1
+    new.renumber_stuck(old, survivor)
+    assert new.stuck_tri[0] == old.stuck_tri[0] and new.stuck_tri[1] == old.stuck_tri[2]
+    assert np.array_equal(new.stuck_bary[1], old.stuck_bary[2])
+    # the stuck point is held where it touched: the body point under it plus the thickness
+    x1, _ = new.end_step(x[:2], x[:2] + [0.0, 0.0, 0.5], np.zeros((2, 3)), DT)
+    assert np.allclose(x1[1], [-0.3, 0.1, 0.004], atol=1e-9)

@@ -94,6 +94,13 @@ class Dresser:
             forces.append(Wind(model, s.loads.wind, s.loads.wind_drag))
         # precision: RMS velocity residual (m/s) at which Newton stops; a step that has not reached
         # it after max_newton iterations is accepted as an inexact Newton step (strict=False)
+        handlers = []
+        if s.collision.self_collision:
+            layers = SelfCollider(model, s.collision.thickness)
+            if len(run.pairs):
+                layers.ignore(np.unique(run.pairs))
+            forces.append(layers)  # repulsion as a force; impulses and CCD as a handler
+            handlers.append(layers)
         self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision, max_newton=4,
                                     strict=False)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
@@ -103,13 +110,6 @@ class Dresser:
         if len(run.belt):
             body.mark_sticky(run.belt)
         self.body = body
-        handlers = []
-        if s.collision.self_collision:
-            layers = SelfCollider(model, s.collision.thickness)
-            if len(run.pairs):
-                layers.ignore(np.unique(run.pairs))
-            self.solver.forces.append(layers)
-            handlers.append(layers)
         self.collision = CollisionSet([*handlers, body])  # the body last: it has the final word
 
     def _joining(self) -> bool:
@@ -135,7 +135,7 @@ class Dresser:
 
     def _merge(self, mask: np.ndarray) -> None:
         run = self.run
-        stuck = (self.body.stuck_tri.copy(), self.body.stuck_bary.copy())
+        previous = self.body
         res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
         run.survivor = res.survivor[run.survivor]
         run.model = res.model
@@ -144,16 +144,7 @@ class Dresser:
         run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
         run.merges += 1
         self._build()
-        if len(stuck[0]) == len(res.survivor):
-            self._carry_stuck(*stuck, res.survivor)
-
-    def _carry_stuck(self, tri: np.ndarray, bary: np.ndarray, survivor: np.ndarray) -> None:
-        """Belt points already stuck to the body stay stuck, where they were, after renumbering."""
-        body = self.body
-        body._ensure(self.run.model.n_vertices)
-        was = np.flatnonzero(tri >= 0)
-        body.stuck_tri[survivor[was]] = tri[was]
-        body.stuck_bary[survivor[was]] = bary[was]
+        self.body.renumber_stuck(previous, res.survivor)
 
     def simulate(
         self, duration: float, dt: float, frame_rate: float,

@@ -18,7 +18,7 @@ class _Section(BaseModel):
 class SimulationSettings(_Section):
     duration: float = Field(18.0, gt=0, description="simulated time, s")
     time_step: float = Field(1 / 60, gt=0, description="solver step (the implicit solver's dt), s")
-    precision: float = Field(1e-3, gt=0, lt=1, description="relative tolerance of Newton / adaptive solvers")
+    precision: float = Field(1e-3, gt=0, lt=1, description="Newton stops at this RMS velocity residual, m/s")
     solver: Literal["implicit"] = "implicit"  # dressing needs per-step collision handling
     frame_rate: float = Field(30.0, gt=0, description="frames written per simulated second")
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from efabric.physics.forces.base import ForceResult
 from efabric.physics.model import ClothModel, mesh_topology
@@ -102,20 +103,12 @@ def merge_pairs(
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     n = model.n_vertices
-    parent = np.arange(n)
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for a, b in pairs[mask]:
-        ra, rb = root(a), root(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    roots = np.array([root(i) for i in range(n)])
-    keep, survivor = np.unique(roots, return_inverse=True)
+    joined = pairs[mask]
+    graph = sp.coo_matrix((np.ones(len(joined)), (joined[:, 0], joined[:, 1])), shape=(n, n))
+    _, survivor = connected_components(graph, directed=False)
+    # each merged particle keeps the piece and uv of its lowest-numbered original
+    keep = np.full(survivor.max() + 1, n, dtype=np.int64)
+    np.minimum.at(keep, survivor, np.arange(n))
     m = len(keep)
     mass = np.bincount(survivor, weights=model.mass, minlength=m)
     px = np.zeros((m, 3))

@@ -64,6 +64,13 @@ class BodyCollider:
         self._ensure(int(np.max(vertices)) + 1)
         self.sticky[vertices] = True
 
+    def renumber_stuck(self, previous: BodyCollider, survivor: np.ndarray) -> None:
+        """Keep the belt points that `previous` had stuck, after cloth vertex i became survivor[i]."""
+        self._ensure(int(np.max(survivor)) + 1)
+        was = np.flatnonzero(previous.stuck_tri[: len(survivor)] >= 0)
+        self.stuck_tri[survivor[was]] = previous.stuck_tri[was]
+        self.stuck_bary[survivor[was]] = previous.stuck_bary[was]
+
     # -- CollisionHandler ----------------------------------------------------------------------
     def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
         """Slide constraints (normal velocity change removed) on vertices resting on or approaching
