@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from efabric.errors import FormatError
 from efabric.io import wvt
 from efabric.io.animation import kg_error, max_vertex_error, raw_float32_bytes, rms_vertex_error
 from efabric.io.mesh_prediction import predictors, reconstruct, residuals
+from efabric.io.range_coding import decode_band, decode_corrections, encode_band, encode_corrections
 from efabric.io.temporal_prediction import forward, inverse, level_frames
 from efabric.physics.grid import rectangle_mesh
 
@@ -126,8 +128,8 @@ def test_truncated_stream_is_refused_unless_partial(cloth):
 
 def test_newer_version_and_foreign_files(cloth):
     data = bytearray(wvt.encode(cloth, 1e-3))
-    struct.pack_into("<H", data, 8, 3)
-    with pytest.raises(FormatError, match="newer .wvt format version 3"):
+    struct.pack_into("<H", data, 8, wvt.VERSION + 1)
+    with pytest.raises(FormatError, match=f"newer .wvt format version {wvt.VERSION + 1}"):
         wvt.decode(bytes(data), path="n.wvt")
     with pytest.raises(FormatError, match="not a .wvt file"):
         wvt.decode(b"glTF" + bytes(40), path="f.wvt")
@@ -189,3 +191,50 @@ def test_bounded_fuzz_loop(make_cloth, fuzz, codec):
         except FormatError:
             outcomes["format_error"] += 1
     assert outcomes["format_error"] >= 290  # checksums catch flips; truncations and noise are refused
+
+
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+def test_version_2_streams_still_decode(make_cloth, codec):
+    """Streams written by format version 2 (zstd byte planes; tests/io/data) decode within their bound."""
+    data = (Path(__file__).parent / "data" / f"v2_{codec}.wvt").read_bytes()
+    assert struct.unpack_from("<H", data, 8)[0] == 2
+    anim = make_cloth(frames=20, nx=4)
+    dec = wvt.decode(data)
+    assert dec.complete and dec.header.grid == (codec == "grid")
+    err = max_vertex_error(dec.animation.positions, anim.positions)
+    assert err <= 1e-3 and dec.header.max_error == pytest.approx(err)
+    assert np.array_equal(dec.animation.fields["strain"], anim.fields["strain"])
+
+
+@settings(max_examples=40, deadline=None)
+@given(nx=st.integers(1, 6), length=st.integers(0, 9), seed=st.integers(0, 2**31),
+       scale=st.sampled_from([0, 1, 3, 40, 10**5, 10**15]))
+def test_range_coded_bands_round_trip(nx, length, seed, scale):
+    """Every integer field, from all zeros to 50-bit escapes, decodes exactly, with or without the mesh."""
+    rng = np.random.default_rng(seed)
+    v2, tris = rectangle_mesh(1.0, 1.0, nx, nx)
+    p = predictors(tris, len(v2))
+    q = np.rint(rng.laplace(scale=max(scale, 1e-9), size=(length, len(v2), 3))).astype(np.int64)
+    res = residuals(q.transpose(1, 0, 2), p).transpose(1, 0, 2)
+    assert np.array_equal(decode_band(encode_band(res, p), length, p, True, None), q)
+    assert np.array_equal(decode_band(encode_band(q, p), length, p, False, None), q)
+    floats = decode_band(encode_band(q, p), length, p, False, 0.5)
+    assert np.array_equal(floats, (q * np.float32(0.5)).astype(np.float32).reshape(length, 3 * len(v2)))
+    flat = np.flatnonzero(rng.random(length * len(v2)) < 0.3)
+    values = rng.integers(-3, 4, size=(len(flat), 3))
+    got = decode_corrections(encode_corrections(flat, values, length, p), length, len(flat), p)
+    assert np.array_equal(got[0], flat) and np.array_equal(got[1], values)
+    if len(flat):  # a stream that holds a different number of corrections is refused
+        coded = encode_corrections(flat, values, length, p)
+        assert decode_corrections(coded, length, len(flat) - 1, p) is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(blob=st.binary(max_size=300), length=st.integers(0, 6))
+def test_range_decoder_survives_random_bytes(blob, length):
+    v2, tris = rectangle_mesh(1.0, 1.0, 3, 3)
+    p = predictors(tris, len(v2))
+    out = decode_band(blob, length, p, True, None)
+    assert out is None or out.shape == (length, len(v2), 3)
+    got = decode_corrections(blob, length, 5, p)
+    assert got is None or len(got[0]) == 5

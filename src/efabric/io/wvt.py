@@ -3,11 +3,12 @@
 Two codecs (docs/compression.md); the encoder keeps the smaller stream. Wavelet: subtract each
 vertex's straight line from its first to its last position, zero-pad in time to a multiple of 2^L,
 take an L-level orthogonal periodised DWT along time (PyWavelets), quantise each band uniformly,
-zigzag + byte-shuffle + zstd each band as its own chunk (coarse to fine), then add a sparse residual
-chunk that moves every vertex still farther than the tolerance onto a grid fine enough to bring it
-inside. Grid: positions on a grid of 2 tol / sqrt(3), hierarchical temporal prediction
-(efabric.io.temporal_prediction), one chunk per level. The encoder decodes its own output and checks
-the maximum Euclidean vertex error before returning. Any prefix of whole chunks decodes.
+range-code each band with context modelling (efabric.io.range_coding) as its own chunk (coarse to
+fine), then add a sparse residual chunk that moves every vertex still farther than the tolerance onto
+a grid fine enough to bring it inside. Grid: positions on a grid of 2 tol / sqrt(3), hierarchical
+temporal prediction (efabric.io.temporal_prediction), one chunk per level. The encoder decodes its own
+output and checks the maximum Euclidean vertex error before returning. Any prefix of whole chunks
+decodes. Versions 1 and 2 (zstd on byte planes instead of the range coder) still decode.
 """
 
 from __future__ import annotations
@@ -28,17 +29,19 @@ from efabric.errors import FormatError
 from efabric.io.animation import Animation, Topology, max_vertex_error, rms_vertex_error
 from efabric.io.mesh_prediction import Predictors, predictors, reconstruct, residuals
 from efabric.io.outputs import atomic_file
+from efabric.io.range_coding import decode_band, decode_corrections, encode_band, encode_corrections
 from efabric.io.temporal_prediction import depth_for, forward, inverse, level_frames
 from efabric.io.trj import Cursor, pack_topology, unpack_topology
 
 MAGIC = b"\x89EFWVT\r\n"
-VERSION = 2  # 2 added the grid codec; version 1 streams (wavelet only) decode unchanged
+VERSION = 3  # 2 added the grid codec, 3 the range coder; versions 1 and 2 decode unchanged
 GRID = "grid"  # codec name in place of a wavelet: grid positions + hierarchical temporal prediction
 _PREAMBLE = struct.Struct("<8sHHI")  # magic, major, minor, number of chunks
 _CHUNK = struct.Struct("<4sIII")  # tag, index, payload bytes, CRC-32 of the payload
 _HEAD_FIXED = struct.Struct("<IIIIIIBB16sdddI")
 _ERRORS_AT = struct.calcsize("<IIIIIIBB16sd")  # offset of (max error, rms error) in HEAD
 _HEAD, _BAND, _RESIDUAL, _FIELDS, _LEVEL = b"HEAD", b"BAND", b"RESD", b"FLDS", b"LEVL"
+_RANGE_CODED = (_BAND, _LEVEL, _RESIDUAL)  # from version 3 stored as they are, without zstd
 _MAX_HEAD = 1 << 30
 _SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 
@@ -182,18 +185,31 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
     return levels, -(-n_frames // (1 << levels)) * (1 << levels)
 
 
-def _pack_band(q: np.ndarray, pred: Predictors, spatial: bool = True,
-               trajectory_major: bool = False) -> bytes:
-    """Band (length, n_coded, 3) ints -> [parallelogram residuals over the mesh], packed coordinate-major
-    (3, length, n_coded) or trajectory-major (n_coded, 3, length)."""
-    res = residuals(q.transpose(1, 0, 2), pred) if spatial else q.transpose(1, 0, 2)
-    return _pack_ints(res.transpose(0, 2, 1) if trajectory_major else res.transpose(2, 1, 0))
+def _code_band(q: np.ndarray, pred: Predictors) -> bytes:
+    """Band (length, n_coded, 3) ints -> a flags byte (1: parallelogram residuals over the mesh, 0: the
+    values themselves) + the range-coded values, whichever of the two is smaller."""
+    spatial = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2)
+    return min(b"\1" + encode_band(spatial, pred), b"\0" + encode_band(q, pred), key=len)
+
+
+def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float | None) -> np.ndarray:
+    """Inverse of _code_band: integers (length, n_coded, 3), or with a step the dequantised
+    coefficients (length, 3 n_coded) float32."""
+    (flags,) = cur.unpack("B", "band flags")
+    if flags > 1:
+        raise cur.fail(f"unknown band flags {flags}")
+    out = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred, bool(flags),
+                      step)
+    if out is None:
+        raise cur.fail("coefficients are damaged")
+    return out
 
 
 def _unpack_band(cur: Cursor, length: int, pred: Predictors, step: float | None, spatial: bool = True,
                  trajectory_major: bool = False) -> np.ndarray:
-    """Inverse of _pack_band: integers (length, n_coded, 3), or with a step the dequantised
-    coefficients (length, 3 n_coded) float32."""
+    """Version 1 and 2 bands: zigzag byte planes of [parallelogram residuals over the mesh], laid out
+    coordinate-major (3, length, n_coded) or trajectory-major (n_coded, 3, length) -> integers
+    (length, n_coded, 3), or with a step the dequantised coefficients (length, 3 n_coded) float32."""
     n = len(pred.order)
     (width,) = cur.unpack("B", "coefficient width")
     if width not in (1, 2, 4, 8):
@@ -305,7 +321,7 @@ def _expand(header: WvtHeader, frames: np.ndarray) -> np.ndarray:
 
 
 def _chunk(tag: bytes, index: int, raw: bytes, level: int) -> bytes:
-    payload = zstandard.ZstdCompressor(level=level).compress(raw)
+    payload = raw if tag in _RANGE_CODED else zstandard.ZstdCompressor(level=level).compress(raw)
     return _CHUNK.pack(tag, index, len(payload), zlib.crc32(payload)) + payload
 
 
@@ -323,11 +339,6 @@ def _head_raw(h: WvtHeader) -> bytes:
         ends = residuals(h.ends, h.predictors()).transpose(1, 2, 0)
         parts += [struct.pack("<d", h.trend_step), _pack_ints(ends)]
     return b"".join(parts)
-
-
-def _residual_raw(flat: np.ndarray, values: np.ndarray, grid: float) -> bytes:
-    gaps = np.diff(flat, prepend=0) if len(flat) else flat
-    return struct.pack("<Id", len(flat), grid) + _pack_ints(gaps) + _pack_ints(values.reshape(-1))
 
 
 def _fields_raw(anim: Animation) -> bytes:
@@ -413,19 +424,21 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
     bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
     approx = _synthesise(header, _dequantise(bands, steps))
-    chunks = [_chunk(_BAND, j, _pack_band(q, header.pred), level) for j, q in enumerate(bands)]
-    chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin)), level))
+    chunks = [_chunk(_BAND, j, _code_band(q, header.pred), level) for j, q in enumerate(bands)]
+    chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin),
+                                                       header.pred), level))
     return _stream(anim, header, chunks, level)
 
 
-def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float) -> bytes:
+def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float, pred: Predictors) -> bytes:
     """RESD payload: every (frame, vertex) of approx farther than limit from x, moved onto a grid of
-    2 limit / sqrt(3) around x (so within limit)."""
+    2 limit / sqrt(3) around x (so within limit); count, grid, then the range-coded corrections."""
     miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
     flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
     grid = 2.0 * limit / math.sqrt(3.0)
     err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
-    return _residual_raw(flat, np.rint(err / grid).astype(np.int64), grid)
+    values = np.rint(err / grid).astype(np.int64)
+    return struct.pack("<Id", len(flat), grid) + encode_corrections(flat, values, len(x), pred)
 
 
 def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int) -> bytes:
@@ -438,14 +451,6 @@ def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int)
 
 
 _GRID_SCALES = (1.0, 1.1, 1.2, 1.3, 1.45)  # grid coarsening factors tried (1: no residuals needed)
-_LAYOUTS = ((True, False), (True, True), (False, False), (False, True))  # (spatial, trajectory-major)
-
-
-def _grid_level(q: np.ndarray, pred: Predictors, level: int) -> bytes:
-    """One grid-codec level: the smallest of the four layouts, as a flags byte + packed integers."""
-    raws = [bytes([int(sp) | 2 * int(tm)]) + _pack_band(q, pred, sp, tm) for sp, tm in _LAYOUTS]
-    sizes = [len(zstandard.ZstdCompressor(level=level).compress(r)) for r in raws]
-    return raws[int(np.argmin(sizes))]
 
 
 def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: int,
@@ -465,10 +470,10 @@ def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: 
         q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
         h = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
                     trend_step=grid)
-        chunks = [_chunk(_LEVEL, j, _grid_level(r, h.pred, trial), lvl)
-                  for j, r in enumerate(forward(q, depth))]
+        chunks = [_chunk(_LEVEL, j, _code_band(r, h.pred), lvl) for j, r in enumerate(forward(q, depth))]
         approx = (q * grid).astype(np.float32)  # what _grid_frames decodes
-        chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, tolerance * (1.0 - margin)), lvl))
+        chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, tolerance * (1.0 - margin), h.pred),
+                             lvl))
         return _stream(anim, h, chunks, lvl)
 
     depth = min(depths, key=lambda d: len(candidate(1.0, d, trial)))
@@ -515,6 +520,9 @@ def _chunks(data: bytes | memoryview, path: str | Path | None, partial: bool):
         payload = bytes(cur.take(length, "chunk payload"))
         if zlib.crc32(payload) != crc:
             raise cur.fail("checksum mismatch (damaged data)")
+        if major >= 3 and tag in _RANGE_CODED:
+            yield tag, index, payload
+            continue
         try:
             size = zstandard.frame_content_size(payload)
             if size < 0 or size > _MAX_HEAD:
@@ -581,6 +589,10 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
             header = _parse_head(raw, path, n_chunks, major)
             pred = header.predictors()
             bands = [None] * (header.levels + 1)
+        elif tag in (_BAND, _LEVEL) and major >= 3:
+            cur = Cursor(raw, path, f"{'level' if header.grid else 'band'} {index}")
+            step = None if header.grid else header.band_steps[index]
+            bands[index] = _decode_coded_band(cur, header.band_lengths()[index], pred, step)
         elif tag == _BAND:
             cur = Cursor(raw, path, f"band {index}")
             bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, header.band_steps[index])
@@ -592,7 +604,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
             bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, None, bool(flags & 1),
                                         bool(flags & 2))
         elif tag == _RESIDUAL:
-            residual = _parse_residual(Cursor(raw, path, "residual"), header)
+            residual = _parse_residual(Cursor(raw, path, "residual"), header, major)
         else:
             cur = Cursor(raw, path, "fields")
             for name in header.topology.fields:
@@ -631,11 +643,17 @@ def _expected_chunk(read: int, header: WvtHeader | None) -> tuple[bytes, int]:
     return (_RESIDUAL, 0) if k == header.levels + 1 else (_FIELDS, 0)
 
 
-def _parse_residual(cur: Cursor, header: WvtHeader) -> tuple[np.ndarray, np.ndarray, float]:
+def _parse_residual(cur: Cursor, header: WvtHeader, major: int) -> tuple[np.ndarray, np.ndarray, float]:
     count, grid = cur.unpack("Id", "residual count")
     total = header.n_frames * len(header.coded)
     if count > total or not (math.isfinite(grid) and grid > 0):
         raise cur.fail("residual count or grid out of range")
+    if major >= 3:
+        coded = decode_corrections(bytes(cur.take(len(cur.data) - cur.pos, "corrections")), header.n_frames,
+                                   count, header.predictors())
+        if coded is None:
+            raise cur.fail("corrections are damaged")
+        return *coded, grid
     flat = np.cumsum(_unpack_ints(cur, count, "residual positions"))
     values = _unpack_ints(cur, count * 3, "residual values").reshape(count, 3)
     if count and (flat[0] < 0 or flat[-1] >= total or np.any(np.diff(flat) <= 0)):
