@@ -3,9 +3,10 @@
 A 1 m x 1 m sheet starts horizontal at 1 m height, pinned at the two corners of one edge, and
 falls for 2 s under gravity (areal density 0.2 kg/m^2, E*h = 1000 N/m, nu = 0.3, B = 1e-6 N*m).
 Each run happens in its own process (separate peak memory); accuracy is the free-corner height
-error against efabric's implicit run with a ten times smaller step.
+error at 2 s, and its RMS over the 60 Hz frames of the run, against efabric's implicit run with a
+ten times smaller step (same scheme and Newton settings).
 
-    taskset -c 0 .venv/bin/python bench/bench_sheet.py [--sizes 25,100] [--quick] [--json]
+    taskset -c 0 .venv/bin/python bench/bench_sheet.py [--sizes 25,100] [--scheme bdf2] [--quick] [--json]
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ NU = 0.3
 BENDING = 1e-6  # N*m
 HEIGHT = 1.0  # m
 INTEGRATOR = "discrete"  # MuJoCo 3.17 integrates flex elasticity implicitly only here
+FRAME = 1 / 60  # s, corner-height samples
 
 
 def sheet_mesh(n: int):
@@ -44,7 +46,8 @@ def mean_edge_strain(x: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> floa
     return float(np.mean(np.abs(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / rest - 1.0)))
 
 
-def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
+def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max_newton: int,
+                merit: str) -> dict:
     from efabric.physics.forces.bending import BendingForce
     from efabric.physics.forces.loads import Gravity
     from efabric.physics.forces.membrane import MembraneForce
@@ -59,26 +62,33 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str) -> dict:
     fixed[pins] = True
     model = build_cloth_model(verts, tris, mat, fixed=fixed)
     x0 = np.column_stack([verts, np.full(len(verts), HEIGHT)])
+    heights: list[float] = []
+
+    def record(state) -> None:
+        heights.append(float(state.x[corner, 2]))
+
     if solver == "implicit":
         forces = [MembraneForce(model, projected=True), Gravity(model)]
-        options = {"strict": False, "max_newton": 3, "newton_tol": 1e-3, "lagged": [BendingForce(model)]}
+        options = {"strict": False, "max_newton": max_newton, "newton_tol": 1e-3,
+                   "lagged": [BendingForce(model)], "scheme": scheme, "merit": merit}
         ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
         stepper = ImplicitEuler(model, forces, **options)
         start, cpu = time.perf_counter(), time.process_time()
-        end = simulate(stepper, model.state(x0), seconds, dt)
+        end = simulate(stepper, model.state(x0), seconds, dt, frame_dt=FRAME, on_frame=record)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-        extra = {"steps": end.info["step"], "newton_iterations": end.info["newton_total"],
+        extra = {"scheme": scheme, "steps": end.info["step"], "newton_iterations": end.info["newton_total"],
                  "factorizations": end.info["factorizations"], "unconverged_steps": end.info["unconverged"]}
     else:
         forces = [MembraneForce(model), BendingForce(model), Gravity(model)]
         integrate_ode(model, forces, model.state(x0), 1e-4, precision=1e-3)
         start, cpu = time.perf_counter(), time.process_time()
-        end = integrate_ode(model, forces, model.state(x0), seconds, method="BDF", precision=1e-4)
+        end = integrate_ode(model, forces, model.state(x0), seconds, method="BDF", precision=1e-4,
+                            frame_dt=FRAME, on_frame=record)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         dt = float("nan")
         extra = {"rhs_evaluations": end.info["nfev"], "jacobians": end.info["njev"],
                  "factorizations": end.info["nlu"]}
-    return {"x": end.x, "wall": wall, "cpu": cpu, "dt": dt, **extra}
+    return {"x": end.x, "wall": wall, "cpu": cpu, "dt": dt, "corner_heights": heights, **extra}
 
 
 def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int) -> dict:
@@ -108,13 +118,16 @@ def run_pypbd(n: int, dt: float, seconds: float, iterations: int, substeps: int)
     ts.setValueUInt(pbd.TimeStepController.NUM_SUB_STEPS, substeps)
     ts.setValueUInt(pbd.TimeStepController.MAX_ITERATIONS, iterations)
     steps = int(round(seconds / dt))
+    heights = [HEIGHT]
     start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         ts.step(model)
+        heights.append(float(pd.getPosition(corner)[1]))  # frames of 1/60 s: dt = FRAME here
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     q = np.array([pd.getPosition(i) for i in range(len(verts))])
     return {"x": np.column_stack([q[:, 0], q[:, 2], q[:, 1]]), "wall": wall, "cpu": cpu, "dt": dt,
-            "steps": steps, "iterations_per_substep": iterations, "substeps": substeps}
+            "steps": steps, "iterations_per_substep": iterations, "substeps": substeps,
+            "corner_heights": heights}
 
 
 def _flex_xml(n: int, timestep: float, pins: str) -> str:
@@ -147,18 +160,24 @@ def run_mujoco(n: int, timestep: float, seconds: float) -> dict:
     model = mujoco.MjModel.from_xml_string(_flex_xml(n, timestep, " ".join(str(order[i]) for i in pins)))
     data = mujoco.MjData(model)
     steps = int(round(seconds / timestep))
+    frames = {int(round(k * FRAME / timestep)) for k in range(1, int(round(seconds / FRAME)) + 1)}
+    heights = [HEIGHT]
     start, cpu = time.perf_counter(), time.process_time()
-    for _ in range(steps):
+    for k in range(1, steps + 1):
         mujoco.mj_step(model, data)
+        if k in frames:
+            heights.append(float(data.flexvert_xpos[order[corner], 2]))
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     x = data.flexvert_xpos[order].copy()
     resets = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)  # instability resets the state
-    return {"x": x, "wall": wall, "cpu": cpu, "dt": timestep, "steps": steps, "unstable_resets": resets}
+    return {"x": x, "wall": wall, "cpu": cpu, "dt": timestep, "steps": steps, "unstable_resets": resets,
+            "corner_heights": heights}
 
 
 def worker(args) -> None:
     if args.worker in ("implicit", "ode"):
-        out = run_efabric(args.size, args.dt, args.seconds, args.worker)
+        out = run_efabric(args.size, args.dt, args.seconds, args.worker, args.scheme, args.max_newton,
+                          args.merit)
     elif args.worker == "pypbd":
         out = run_pypbd(args.size, args.dt, args.seconds, args.iterations, args.substeps)
     else:
@@ -191,8 +210,13 @@ def main() -> None:
     ap.add_argument("--sizes", default="25,100", help="vertices per side, comma separated")
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated time, s")
     ap.add_argument("--dt", type=float, default=1 / 60, help="efabric implicit step, s")
+    ap.add_argument("--scheme", default="bdf2", choices=["euler", "bdf2"], help="efabric implicit scheme")
+    ap.add_argument("--max-newton", type=int, default=5, help="efabric Newton iterations per step")
+    ap.add_argument("--merit", default="energy", choices=["energy", "residual"],
+                    help="efabric line-search merit")
     ap.add_argument("--quick", action="store_true", help="smoke run: 10 x 10 vertices, 0.2 s")
     ap.add_argument("--no-peers", action="store_true", help="skip pyPBD and MuJoCo")
+    ap.add_argument("--no-ode", action="store_true", help="skip the efabric ODE (BDF) run")
     ap.add_argument("--no-reference", action="store_true", help="skip the dt/10 reference (no errors)")
     ap.add_argument("--json", action="store_true", help="print the table as JSON")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
@@ -207,23 +231,28 @@ def main() -> None:
     sizes = [10] if args.quick else [int(s) for s in args.sizes.split(",")]
     seconds = 0.2 if args.quick else args.seconds
     rows = []
+    ours = {"scheme": args.scheme, "max-newton": args.max_newton, "merit": args.merit}
     for n in sizes:
-        runs = {"efabric implicit": spawn("implicit", n, args.dt, seconds)}
+        runs = {"efabric implicit": spawn("implicit", n, args.dt, seconds, **ours)}
         if not args.no_reference:
-            runs["efabric implicit dt/10 (reference)"] = spawn("implicit", n, args.dt / 10, seconds)
-        if n <= 25:
+            runs["efabric implicit dt/10 (reference)"] = spawn("implicit", n, args.dt / 10, seconds, **ours)
+        if n <= 25 and not args.no_ode:
             runs["efabric ODE (BDF)"] = spawn("ode", n, args.dt, seconds)
         if not args.no_peers:
             runs["pyPBD (XPBD)"] = spawn("pypbd", n, 1 / 60, seconds, iterations=args.iterations,
                                          substeps=args.substeps)
             runs["MuJoCo flex"] = spawn("mujoco", n, args.mujoco_dt, seconds)
-        ref = runs.get("efabric implicit dt/10 (reference)", {}).get("corner_height")
-        ours = runs["efabric implicit"].get("wall")
+        reference = runs.get("efabric implicit dt/10 (reference)", {})
+        ref, ref_path = reference.get("corner_height"), reference.get("corner_heights")
+        wall = runs["efabric implicit"].get("wall")
         for name, row in runs.items():
+            path = row.pop("corner_heights", None)
             if "corner_height" in row and ref is not None:
                 row["corner_height_error"] = abs(row["corner_height"] - ref)
-            if ours and "wall" in row and not name.startswith("efabric"):
-                row["efabric_wall_over_this"] = ours / row["wall"]
+                k = min(len(path), len(ref_path))
+                row["corner_rms_error"] = float(np.sqrt(np.mean((np.subtract(path[:k], ref_path[:k])) ** 2)))
+            if wall and "wall" in row and not name.startswith("efabric"):
+                row["efabric_wall_over_this"] = wall / row["wall"]
                 row["efabric_cpu_over_this"] = runs["efabric implicit"]["cpu"] / row["cpu"]
             rows.append({"simulator": name, "size": f"{n}x{n}", **row})
     if args.json:
@@ -231,7 +260,7 @@ def main() -> None:
         return
     cols = ["simulator", "size", "vertices", "dt", "steps", "newton_iterations", "wall", "cpu",
             "sim_seconds_per_wall_second", "peak_memory_mb", "mean_edge_strain", "corner_height",
-            "corner_height_error", "efabric_wall_over_this", "efabric_cpu_over_this"]
+            "corner_height_error", "corner_rms_error", "efabric_wall_over_this", "efabric_cpu_over_this"]
     print(" | ".join(cols))
     for r in rows:
         if "error" in r:

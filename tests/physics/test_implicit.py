@@ -1,9 +1,11 @@
-"""Backward Euler: exact free fall, constraints, stability at large steps, divergence, energy."""
+"""Backward Euler and BDF2: exact free fall, constraints, convergence order, stability at large
+steps, divergence, energy, merits, collisions."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from efabric.errors import SolverDivergence
 from efabric.physics.constraints import VertexConstraints
@@ -54,11 +56,12 @@ def test_prescribed_and_sliding_vertices():
     assert state.v[9, 2] < -0.5  # a free vertex falls
 
 
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
 @pytest.mark.parametrize("dt", [1 / 60, 1 / 30])
-def test_hanging_sheet_is_stable_at_large_steps(dt):
+def test_hanging_sheet_is_stable_at_large_steps(dt, scheme):
     model, x = hanging_sheet(10)
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
-    solver = ImplicitEuler(model, forces)
+    solver = ImplicitEuler(model, forces, scheme=scheme)
     state = simulate(solver, model.state(x), 1.5, dt)
     assert np.all(np.isfinite(state.x))
     assert np.allclose(state.x[[0, 9]], x[[0, 9]])
@@ -141,3 +144,112 @@ def test_cg_and_direct_solvers_agree():
     cg = ImplicitEuler(model, forces, newton_tol=1e-8, max_newton=40, linear_solver="cg",
                        cg_tol=1e-10).step(state, 1 / 60)
     assert np.abs(direct.v - cg.v).max() < 1e-5
+
+
+class _Harmonic:
+    """f = -m omega^2 (x - x_rest) on every vertex: x(t) = x_rest + a cos(omega t) from rest."""
+
+    def __init__(self, model, rest, omega):
+        self.k = np.repeat(model.mass * omega * omega, 3)
+        self.rest = rest
+
+    def evaluate(self, x, v, t, jacobian=False):
+        d = x - self.rest
+        k = self.k.reshape(-1, 3)
+        return ForceResult(-k * d, sp.diags(-self.k) if jacobian else None, None,
+                           0.5 * float(np.sum(k * d * d)))
+
+
+def _oscillator_error(scheme, h, omega=2 * np.pi, t_end=1.0):
+    model, x = hanging_sheet(3)
+    model = build_cloth_model(model.uv, model.triangles, SHEET)  # nothing fixed
+    rest = x.copy()
+    start = rest + [0.0, 0.0, 0.01]
+    solver = ImplicitEuler(model, [_Harmonic(model, rest, omega)], scheme=scheme, newton_tol=1e-12)
+    state = simulate(solver, model.state(start), t_end, h)
+    exact = 0.01 * np.cos(omega * t_end)
+    return abs(state.x[0, 2] - rest[0, 2] - exact)
+
+
+@pytest.mark.parametrize(("scheme", "order"), [("euler", 1), ("bdf2", 2)])
+def test_convergence_order_on_a_harmonic_oscillator(scheme, order):
+    errors = [_oscillator_error(scheme, h) for h in (1 / 100, 1 / 200, 1 / 400)]
+    rates = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(rates - order) < 0.1), rates
+
+
+def test_bdf2_is_far_less_dissipative_than_backward_euler():
+    # one period of a 1 Hz oscillator at 20 steps per period
+    euler, bdf2 = _oscillator_error("euler", 1 / 20), _oscillator_error("bdf2", 1 / 20)
+    assert bdf2 < 0.25 * euler
+
+
+def test_bdf2_starts_with_a_backward_euler_step_and_restarts_on_a_foreign_state():
+    model, x = hanging_sheet(5)
+    forces = [MembraneForce(model, projected=True), Gravity(model)]
+    kw = {"newton_tol": 1e-10, "max_newton": 40}
+    euler, bdf2 = ImplicitEuler(model, forces, **kw), ImplicitEuler(model, forces, scheme="bdf2", **kw)
+    state = model.state(x)
+    a, b = euler.step(state, 0.02), bdf2.step(state, 0.02)
+    assert np.abs(a.x - b.x).max() < 1e-9
+    # continuing its own state: a BDF2 step (differs); from another state: backward Euler again
+    assert np.abs(euler.step(a, 0.02).x - bdf2.step(b, 0.02).x).max() > 1e-6
+    again = model.state(a.x + 1e-3)
+    assert np.abs(euler.step(again, 0.02).x - bdf2.step(again, 0.02).x).max() < 1e-9
+
+
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
+def test_energy_and_residual_merits_reach_the_same_step(scheme):
+    model, x = hanging_sheet(6)
+    forces = [MembraneForce(model, projected=True), Gravity(model)]
+    rng = np.random.default_rng(3)
+    state = model.state(x + 0.01 * rng.normal(size=x.shape))
+    steps = {}
+    for merit in ("energy", "residual"):
+        solver = ImplicitEuler(model, forces, lagged=[BendingForce(model)], scheme=scheme, merit=merit,
+                               newton_tol=1e-9, max_newton=60)
+        steps[merit] = solver.step(solver.step(state, 0.01), 0.01)
+    assert np.abs(steps["energy"].v - steps["residual"].v).max() < 1e-6
+
+
+def test_unknown_scheme_or_merit_is_refused():
+    model, _ = hanging_sheet(3)
+    with pytest.raises(ValueError, match="scheme"):
+        ImplicitEuler(model, [Gravity(model)], scheme="rk4")
+    with pytest.raises(ValueError, match="merit"):
+        ImplicitEuler(model, [Gravity(model)], merit="work")
+
+
+def test_bdf2_non_finite_forces_raise_divergence_naming_the_step():
+    model, x = hanging_sheet(4)
+    solver = ImplicitEuler(model, [Gravity(model), _Poisoned(model.n_vertices)], max_halvings=2,
+                           scheme="bdf2")
+    with pytest.raises(SolverDivergence, match=r"step 3 at t = 0.2"):
+        simulate(solver, model.state(x), 1.0, 0.1)
+
+
+def test_bdf2_sheet_rests_on_a_box_without_penetration():
+    import trimesh
+
+    from efabric.physics.collision.body import BodyCollider
+    from efabric.physics.collision.checks import count_inside
+    from efabric.physics.forces.loads import MassDamping
+    from efabric.physics.material import load_material
+
+    box = trimesh.creation.box(extents=(0.3, 0.3, 0.2))
+    body = (np.array(box.vertices), np.array(box.faces))
+    col = BodyCollider(*body, thickness=4e-3, friction=0.5)
+    p2, tris = rectangle_mesh(0.4, 0.4, 8, 8)
+    p2 = p2 - 0.2
+    model = build_cloth_model(p2, tris, load_material("cotton-shirting"))
+    forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
+              MassDamping(model, 1.0)]
+    solver = ImplicitEuler(model, forces, max_newton=30, scheme="bdf2")
+    state = model.state(np.column_stack([p2, np.full(len(p2), 0.13)]))
+    for _ in range(60):
+        state = solver.step(state, 1 / 60, None, col)
+        assert count_inside(state.x, *body) == 0
+    assert col.signed_distance(state.x)[0].min() > 0.99 * 4e-3
+    top = np.abs(state.x[:, :2]).max(axis=1) < 0.14
+    assert np.linalg.norm(state.v, axis=1)[top].max() < 1e-3
+    assert np.allclose(state.x[top, 2], 0.1 + 4e-3, atol=2e-4)

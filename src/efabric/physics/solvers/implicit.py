@@ -1,8 +1,14 @@
-"""Backward Euler with Newton iterations on the velocity change (Baraff & Witkin 1998).
+"""Backward Euler or BDF2 with Newton iterations on the velocity change (Baraff & Witkin 1998).
 
-Unknown dv over a step h: R(dv) = M dv - h f(x0 + h (v0 + dv), v0 + dv) = 0. Each Newton step
-solves the filtered system (S A S + I - S) d = -S R with A = M - h df/dv - h^2 df/dx, S the
-per-vertex constraint projections and (I - S) dv the prescribed velocity changes.
+Unknown dv = v1 - v0 over a step h. Both schemes share one residual,
+R(dv) = M (v1 - vb) - b f(xb + b v1, v1), with xb = x0, vb = v0, b = h for backward Euler and,
+for BDF2 with step ratio w = h / h_prev (Hairer & Wanner II, III.5 variable-step form),
+xb = c0 x0 - c1 x_prev, vb = c0 v0 - c1 v_prev, b = h (1 + w) / (1 + 2 w),
+c0 = (1 + w)^2 / (1 + 2 w), c1 = w^2 / (1 + 2 w); in the directions a constraint holds, xb is
+shifted so that those move by backward Euler (x1 = x0 + h v1, what constraints are set up for).
+Each Newton step solves the filtered system (S A S + I - S) d = -S R with
+A = M - b df/dv - b^2 df/dx, S the per-vertex constraint projections and (I - S) dv the
+prescribed velocity changes.
 """
 
 from __future__ import annotations
@@ -34,8 +40,16 @@ def projection_matrix(constraints: VertexConstraints) -> sp.csr_matrix:
                          shape=(3 * n, 3 * n)).tocsr()
 
 
+SCHEMES = ("euler", "bdf2")
+MAX_BDF2_RATIO = 2.0  # variable-step BDF2 is zero-stable below 1 + sqrt(2); larger jumps restart
+
+
 class ImplicitEuler:
-    """Backward Euler stepper for a ClothModel and its force terms.
+    """Backward Euler (scheme="euler") or BDF2 (scheme="bdf2") stepper for a ClothModel.
+
+    BDF2 is second order and L-stable, far less dissipative at large steps; its first step, a step
+    that does not continue the previous one (another state, or h more than twice the last) and the
+    halves of a failed step start from backward Euler or the halves' own history.
 
     newton_tol: stop when the mass-weighted RMS of the velocity residual M^-1 S R is below it
     (m/s). max_newton: Newton iterations before the step is halved (at most max_halvings times,
@@ -44,9 +58,13 @@ class ImplicitEuler:
     The direct factorisation is kept across iterations and steps of the same dt and constraints
     (a chord Newton method) and refreshed, with a new Jacobian, whenever an iteration leaves more
     than `refresh` times the squared residual or its line search fails (info["factorizations"]).
-    strict=False accepts a step whose residual fell but did not reach newton_tol in max_newton
+    strict=False accepts a step whose merit fell but did not reach newton_tol in max_newton
     iterations (an inexact Newton step, counted in info["unconverged"]) instead of halving it.
-    `lagged` terms enter the residual (the step stays backward Euler) but not the Newton matrix:
+    merit: what the line search decreases: "residual" (||S R||^2 in the inverse-mass norm, any
+    forces) or "energy" (the step's incremental potential 1/2 |v1 - vb|_M^2 + U, Armijo rule;
+    only for conservative forces that report their energy: it converges far more steadily on
+    buckling membranes, whose projected Jacobian is not the exact one).
+    `lagged` terms enter the residual (the step stays implicit) but not the Newton matrix:
     for weak, wide-stencil terms such as the bending of a light fabric, whose Jacobian would
     triple the factorisation's fill.
     """
@@ -64,9 +82,17 @@ class ImplicitEuler:
         strict: bool = True,
         lagged: Sequence[ForceTerm] = (),
         refresh: float = 0.25,
+        scheme: str = "euler",
+        merit: str = "residual",
     ):
         if linear_solver not in ("direct", "cg"):
             raise ValueError(f"unknown linear solver {linear_solver!r}")
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r} (expected one of {', '.join(SCHEMES)})")
+        if merit not in ("residual", "energy"):
+            raise ValueError(f"unknown merit {merit!r}")
+        self.scheme = scheme
+        self.merit = merit
         self.model = model
         self.forces = list(forces)
         self.lagged = list(lagged)
@@ -81,7 +107,8 @@ class ImplicitEuler:
         self.mass = np.repeat(model.mass, 3)
         self.steps = 0
         self.factorizations = 0
-        self._cache = None  # (dt, projections, solve) of the last direct factorisation
+        self._cache = None  # (b, projections, solve) of the last direct factorisation
+        self._history = None  # (x_end, v_end, x_start, v_start, h) of the last step, for BDF2
 
     def step(
         self,
@@ -97,82 +124,120 @@ class ImplicitEuler:
         if collision is not None:
             collision.begin_step(state.x, state.v, dt, cons)
         self.steps += 1
-        x, v, iters, subs = self._advance(state.x, state.v, state.t, dt, cons, 0)
+        x, v, iters, subs, prev = self._advance(state.x, state.v, state.t, dt, cons, 0,
+                                                self._previous(state))
         if collision is not None:
             x, v = collision.end_step(state.x, x, v, dt)
+        if self.scheme == "bdf2":
+            self._history = (x.copy(), v.copy(), *prev)
         info = dict(state.info, newton=iters, substeps=subs, step=self.steps,
                     factorizations=self.factorizations, unconverged=self.unconverged)
         return State(x, v, state.t + dt, info)
 
-    def _advance(self, x0, v0, t0, h, cons, depth):
-        """One backward Euler step, or two half steps (recursively) when Newton fails."""
+    def _previous(self, state: State):
+        """(x_prev, v_prev, h_prev) when `state` is where the last step ended, else None."""
+        hist = self._history
+        if hist is None or not (np.array_equal(hist[0], state.x) and np.array_equal(hist[1], state.v)):
+            return None
+        return hist[2:]
+
+    def _advance(self, x0, v0, t0, h, cons, depth, prev):
+        """One step, or two half steps (recursively) when Newton fails; also returns the start of
+        the last sub-step and its length, the next step's BDF2 history."""
+        if prev is not None and self.scheme == "bdf2" and h <= MAX_BDF2_RATIO * prev[2]:
+            w = h / prev[2]
+            c0, c1 = (1 + w) ** 2 / (1 + 2 * w), w * w / (1 + 2 * w)
+            b = h * (1 + w) / (1 + 2 * w)
+            xb = c0 * x0 - c1 * prev[0]
+            # held directions (fixed, prescribed, contact normals) move by backward Euler,
+            # x1 = x0 + h v1 with their known v1, as the constraints were set up for
+            held = x0 + (h - b) * (v0 + cons.prescribed_dv) - xb
+            base = (xb + held - cons.filter(held), c0 * v0 - c1 * prev[1], b)
+        else:
+            base = (x0, v0, h)
         try:
-            x, v, iters = self._newton(x0, v0, t0, h, cons)
-            return x, v, iters, 1
+            x, v, iters = self._newton(x0, v0, t0 + h, base, cons)
+            return x, v, iters, 1, (x0, v0, h)
         except _NewtonFailure as failure:
             if depth >= self.max_halvings:
                 raise SolverDivergence(
                     f"step {self.steps} at t = {t0:.6g} s: {failure} after {depth} step halvings") from None
         # a prescribed velocity change is spread over the two halves
         half = VertexConstraints(cons.projection, 0.5 * cons.prescribed_dv)
-        xa, va, ia, sa = self._advance(x0, v0, t0, 0.5 * h, half, depth + 1)
-        xb, vb, ib, sb = self._advance(xa, va, t0 + 0.5 * h, 0.5 * h, half, depth + 1)
-        return xb, vb, ia + ib, sa + sb
+        xa, va, ia, sa, pa = self._advance(x0, v0, t0, 0.5 * h, half, depth + 1, prev)
+        xb, vb, ib, sb, pb = self._advance(xa, va, t0 + 0.5 * h, 0.5 * h, half, depth + 1, pa)
+        return xb, vb, ia + ib, sa + sb, pb
 
-    def _newton(self, x0, v0, t0, h, cons):
+    def _newton(self, x0, v0, t1, base, cons):
+        """Solve R(dv) = 0 for the step ending at t1 with base (xb, vb, b) (module docstring)."""
+        xb, vb, h = base
         shape = x0.shape
         s = projection_matrix(cons)
         dv = cons.prescribed_dv.ravel().copy()
         m = self.mass
+        offset = m * (v0 - vb).ravel()
 
         def residual(dvec, jacobian):
             v1 = v0 + dvec.reshape(shape)
-            r = sum_forces(self.forces, x0 + h * v1, v1, t0 + h, jacobian)
+            r = sum_forces(self.forces, xb + h * v1, v1, t1, jacobian)
             if self.lagged:
-                r.forces += sum_forces(self.lagged, x0 + h * v1, v1, t0 + h).forces
-            res = m * dvec - h * r.forces.ravel()
+                lag = sum_forces(self.lagged, xb + h * v1, v1, t1)
+                r.forces += lag.forces
+                r.energy += lag.energy
+            inertia = m * dvec + offset
+            res = inertia - h * r.forces.ravel()
             if not np.all(np.isfinite(res)):
                 raise _NewtonFailure("non-finite forces")
-            return s @ res, r
+            res = s @ res
+            # the incremental potential 1/2 |v1 - vb|_M^2 + U(xb + b v1), whose gradient is R
+            return res, r, _merit(res, m) if by_residual else 0.5 * _merit(inertia, m) + r.energy
 
+        by_residual = self.merit == "residual"
         solve = self._reusable(h, cons)
-        res, r = residual(dv, solve is None)
-        merit = initial = _merit(res, m)
+        res, r, merit = residual(dv, solve is None)
+        initial = merit
         scale = float(m.sum())
         fresh = False
         for it in range(self.max_newton + 1):
-            if np.sqrt(merit / scale) <= self.newton_tol:
+            if np.sqrt(_merit(res, m) / scale) <= self.newton_tol:
                 v1 = v0 + dv.reshape(shape)
-                return x0 + h * v1, v1, it
+                return xb + h * v1, v1, it
             if it == self.max_newton:
                 break
             if solve is None:
                 if r.dfdx is None and r.dfdv is None:
-                    res, r = residual(dv, True)
+                    res, r, merit = residual(dv, True)
                 solve = self._factor(self._system(r, h, s), h, cons)
                 fresh = True
             d = solve(-res)
             if not np.all(np.isfinite(d)):
                 raise _NewtonFailure(f"non-finite Newton update at iteration {it + 1}")
+            # Armijo on the energy (d is a descent direction when the matrix is positive
+            # definite; near the solution, where the energy's change drowns in round-off, the
+            # residual decides); plain decrease of the residual norm otherwise
+            slope = 1e-4 * float(res @ d) if not by_residual else 0.0
+            noise = 0.0 if by_residual else 1e-12 * abs(merit)
+            norm = _merit(res, m)
             alpha = 1.0
             while True:
                 trial = dv + alpha * d
-                res_t, r_t = residual(trial, False)
-                merit_t = _merit(res_t, m)
-                if merit_t < merit or alpha < 1.0 / 16:
+                res_t, r_t, merit_t = residual(trial, False)
+                norm_t = _merit(res_t, m)
+                better = merit_t < merit + alpha * slope or (merit_t <= merit + noise and norm_t < norm)
+                if better or alpha < 1.0 / 16:
                     break
                 alpha *= 0.5
-            if merit_t > self.refresh * merit and not fresh:
+            if not fresh and (not better or norm_t > self.refresh * norm):
                 solve = None  # the reused factorisation no longer contracts well: refresh it
-            if merit_t < merit:
+            if better:
                 dv, res, r, merit = trial, res_t, r_t, merit_t
             elif fresh:
-                raise _NewtonFailure(f"no decrease of the residual at iteration {it + 1}")
+                raise _NewtonFailure(f"no decrease of the {self.merit} at iteration {it + 1}")
             fresh = False
         if not self.strict and merit < initial:
             self.unconverged += 1
             v1 = v0 + dv.reshape(shape)
-            return x0 + h * v1, v1, self.max_newton
+            return xb + h * v1, v1, self.max_newton
         raise _NewtonFailure(f"Newton did not converge in {self.max_newton} iterations")
 
     def _system(self, r, h: float, s: sp.csr_matrix) -> sp.csr_matrix:
