@@ -29,6 +29,11 @@ def test_kes_bending_and_shear_constants():
     assert cv.g_per_m2_to_kg_per_m2(168.0) == pytest.approx(0.168)
 
 
+def test_kes_hysteresis_is_twice_the_slip_force():
+    # A loop of width 2HG = 2 gf/cm comes from a slip force of 1 gf/cm = 0.980665 N/m.
+    assert cv.kes_hysteresis_to_shear_friction(2.0) == pytest.approx(0.980665, rel=1e-12)
+
+
 def test_fast_shear_rigidity_matches_bias_derivation():
     # A bias strip under 5 gf/cm with G12h >> E: G = T / (4 eps) (section 2.1) ~ 123 / EB5.
     t5 = cv.gf_per_cm_to_n_per_m(5.0)
@@ -60,6 +65,7 @@ def test_inverse_pairs(value):
         (cv.gf_per_cm_to_n_per_m, cv.n_per_m_to_gf_per_cm),
         (cv.mg_per_cm2_to_kg_per_m2, cv.kg_per_m2_to_mg_per_cm2),
         (cv.g_per_m2_to_kg_per_m2, cv.kg_per_m2_to_g_per_m2),
+        (cv.kes_hysteresis_to_shear_friction, cv.shear_friction_to_kes_hysteresis),
     ]
     for forward, back in pairs:
         assert back(forward(value)) == pytest.approx(value, rel=1e-12)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -10,7 +11,7 @@ from typer.testing import CliRunner
 from efabric.cli import app
 from efabric.errors import MaterialError
 from efabric.lab import conversions as cv
-from efabric.lab.library import fabric_from_dict, get_fabric, library, quadratic_moment_curve
+from efabric.lab.library import curve_tables, fabric_from_dict, get_fabric, library, quadratic_moment_curve
 
 # Bending lengths c warp/weft (cm) of physics-validation.md section 4.1.
 WANG_C = {"ivory-rib-knit": (1.62, 1.44), "royal-target": (2.44, 2.44), "gray-interlock": (1.47, 1.25),
@@ -98,3 +99,25 @@ def test_library_cli_json():
     assert result.exit_code == 0
     rows = json.loads(result.output)["fabrics"]
     assert rows and all(r["category"] == "woven" for r in rows)
+
+
+def test_kes_hysteresis_gives_the_shear_friction():
+    # suiting-wool-plain: 2HG5 1.15 gf/cm (middle of the HESC band) -> slip force 2HG5 / 2
+    m = get_fabric("suiting-wool-plain").material()
+    assert m.shear_friction == pytest.approx(0.5 * 1.15 * 0.980665, rel=1e-9)
+    both = fabric_from_dict({"name": "f", "measured": {"kes": {"W": 20.0, "B_warp": 0.1, "B_weft": 0.1,
+                                                                "2HG": 0.6, "2HG5": 1.4}}})
+    assert both.values["shear_friction"] == pytest.approx(cv.kes_hysteresis_to_shear_friction(0.6))
+    assert get_fabric("denim-cotton-heavy").material().shear_friction == 0.0
+
+
+def test_curve_tables_round_trip_through_the_fabric_file():
+    m = get_fabric("suiting-wool-plain").material(nonlinear=False)
+    curve = quadratic_moment_curve(m.bending_warp, 1e-8, 200.0, 5)
+    doc = {"name": "c", "values": {"areal_density": 0.2, "bending_warp": 1e-5, "bending_weft": 1e-5},
+           "curves": curve_tables(dataclasses.replace(m, moment_warp=curve))}
+    assert fabric_from_dict(doc).material().moment_warp == curve
+    with pytest.raises(MaterialError, match="unknown curve"):
+        fabric_from_dict({**doc, "curves": {"curve_bias": doc["curves"]["moment_warp"]}})
+    with pytest.raises(MaterialError, match="curvature"):
+        fabric_from_dict({**doc, "curves": {"moment_warp": {"strain": [0, 1], "stress": [0, 1]}}})

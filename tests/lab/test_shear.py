@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -11,11 +13,14 @@ from efabric.cli import app
 from efabric.lab import conversions as cv
 from efabric.lab.library import get_fabric
 from efabric.lab.shear import TENSION, shear_test
+from efabric.physics.forces.hysteresis import STICK_STRAIN, ShearFrictionForce, jenkins_law
+from efabric.physics.grid import rectangle_mesh
+from efabric.physics.model import build_cloth_model
 
 
 @pytest.mark.parametrize("name", ["suiting-wool-plain", "wang-royal-target", "shirting-cotton-poplin"])
 def test_shear_stiffness_of_wovens(name):
-    m = get_fabric(name).material()
+    m = get_fabric(name).material(shear_friction=0.0)
     r = shear_test(m, steps=10)
     assert r.shear_modulus_N_m == pytest.approx(m.shear, rel=0.03)
     # The instrument's G includes the tension: (G12 h + T) per radian, in gf/cm/deg.
@@ -32,3 +37,59 @@ def test_shear_cli_json(tmp_path):
     assert out["G_kes_gf_cm_deg"] == pytest.approx(0.575, rel=0.03)  # the fabric's measured KES G
     assert len(out["shear_angle_deg"]) == len(out["shear_force_N_m"])
     assert png.stat().st_size > 1000
+
+
+def jenkins_loop(gamma, force, stick):
+    """The friction element's force along a strain path, by its 1-D return mapping."""
+    k, slip, out = force / stick, 0.0, []
+    for g in gamma:
+        tau = float(np.clip(k * (g - slip), -force, force))
+        slip = g - tau / k
+        out.append(tau)
+    return np.array(out)
+
+
+def test_friction_loop_matches_the_jenkins_element():
+    elastic = get_fabric("suiting-wool-plain").material(shear_friction=0.0)
+    friction = cv.kes_hysteresis_to_shear_friction(1.2)
+    m = dataclasses.replace(elastic, shear_friction=friction)
+    free, r = shear_test(elastic, steps=8), shear_test(m, steps=8)
+    a = r.loop_angle_deg
+    assert a[0] == 0 and a.max() == 8 and a.min() == -8 and a[-1] == 8
+    # the elastic response is odd: the frictionless sweep gives it at every angle of the loop
+    el = np.sign(a) * np.interp(np.abs(a), free.shear_angle_deg, free.shear_force_N_m)
+    ref = jenkins_loop(np.tan(np.radians(a)), friction, STICK_STRAIN)
+    assert np.max(np.abs(r.loop_force_N_m - el - ref)) < 0.01 * friction
+    assert r.two_hg_gf_cm == pytest.approx(1.2, rel=0.01)
+    assert r.two_hg5_gf_cm == pytest.approx(1.2, rel=0.01)
+    assert r.G_kes_gf_cm_deg == pytest.approx(free.G_kes_gf_cm_deg, rel=0.01)
+    assert free.two_hg_gf_cm == 0.0 and len(free.loop_angle_deg) == 0
+
+
+def test_friction_element_energy_is_its_force_potential():
+    # tau = d psi / d gamma across stick and slip (a central difference straddles the kinks)
+    gamma = np.linspace(-0.01, 0.01, 41)
+    slip, limit = np.full_like(gamma, 2e-3), np.full_like(gamma, 0.5)
+    tau, tangent, psi = jenkins_law(gamma, slip, limit)
+    h = 1e-7
+    dpsi = (jenkins_law(gamma + h, slip, limit)[2] - jenkins_law(gamma - h, slip, limit)[2]) / (2 * h)
+    assert np.allclose(dpsi, tau, atol=1e-4)
+    assert np.all(np.abs(tau) <= 0.5 + 1e-12) and set(np.unique(tangent)) == {0.0, 0.5 / STICK_STRAIN}
+
+
+def test_friction_force_is_the_energy_gradient_with_its_jacobian():
+    m = get_fabric("suiting-wool-plain").material(shear_friction=0.5)
+    p2, tris = rectangle_mesh(0.02, 0.01, 3, 2)
+    model = build_cloth_model(p2, tris, m, warp=(0.6, 0.8))
+    rng = np.random.default_rng(1)
+    x = np.column_stack([p2, np.zeros(len(p2))]) + 2e-4 * rng.standard_normal((len(p2), 3))
+    term = ShearFrictionForce(model, slip=2e-2 * rng.standard_normal(len(tris)))
+    r = term.evaluate(x, 0 * x, 0.0, jacobian=True)
+    k = r.dfdx.toarray()
+    h = 1e-7
+    for i in range(x.size):
+        d = np.zeros(x.size)
+        d[i] = h
+        plus, minus = (term.evaluate(x + s * d.reshape(-1, 3), 0 * x, 0.0) for s in (1, -1))
+        assert -(plus.energy - minus.energy) / (2 * h) == pytest.approx(r.forces.ravel()[i], abs=1e-9)
+        assert np.allclose((plus.forces - minus.forces).ravel() / (2 * h), k[:, i], atol=1e-6)

@@ -242,14 +242,20 @@ def shear_buckling_cmd(
 
 @lab_app.command("fit")
 def fit_cmd(
-    measured: str = typer.Option(..., "--measured", help="Fabric TOML whose [measured.fast]/[measured.kes] "
-                                 "tables hold the values to reproduce."),
-    start: str = typer.Option("", "--start",
-                              help="Starting fabric (default: the measured file's own values)."),
+    measured: str = typer.Option("", "--measured", help="Fabric TOML whose [measured.fast]/[measured.kes] "
+                                 "tables hold the values to reproduce (fast: c_*, EB5, E100_*; kes: B_*, G, "
+                                 "EMT_*, 2HG or 2HG5)."),
+    curve: list[str] = typer.Option([], "--curve", help="Measured curve CSV (docs/formats.md, 'Measured "
+                                    "curve CSV'): tensile, KES-FB1 shear or KES-FB2 bending; repeatable."),
+    mode: str = typer.Option("curve", "--mode", help="What a curve steers: 'curve' (the material's "
+                             "piecewise-linear curve on that axis) or 'linear' (its constant)."),
+    nodes: int = typer.Option(10, "--nodes", help="Most nodes of a fitted curve."),
+    start: str = typer.Option("", "--start", help="Starting fabric (library name or fabric TOML; default: "
+                              "the measured file's own values; needed when only curves are given)."),
     out: str = typer.Option("", "-o", "--out", help="Write the fitted fabric TOML here."),
     as_json: bool = typer.Option(False, "--json", help="Print parameters and residuals as JSON."),
 ) -> None:
-    """Fit material parameters so that the rigs reproduce measured KES/FAST values."""
+    """Fit material parameters so that the rigs reproduce measured KES/FAST values and curves."""
     import dataclasses
     import tomllib
     from pathlib import Path
@@ -257,30 +263,64 @@ def fit_cmd(
     import tomli_w
 
     from efabric.errors import ConfigError
-    from efabric.lab.fit import fit_material, targets_from_measured
-    from efabric.lab.library import MATERIAL_KEYS, fabric_from_dict, get_fabric, measured_values
+    from efabric.lab.fit import fit_curves, fit_material, targets_from_measured
+    from efabric.lab.library import (
+        MATERIAL_KEYS,
+        OPTIONAL_KEYS,
+        curve_tables,
+        fabric_from_dict,
+        get_fabric,
+        measured_values,
+    )
+    from efabric.lab.measured_curves import read_curve
 
-    try:
-        data = tomllib.loads(Path(measured).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read measurements: {exc}", path=measured) from exc
-    name = data.get("name", Path(measured).stem)
+    if not measured and not curve:
+        raise ConfigError("give --measured FILE.toml and/or --curve FILE.csv", item="lab fit")
+    if mode not in ("curve", "linear"):
+        raise ConfigError(f"must be 'curve' or 'linear', got {mode!r}", item="--mode")
+    if nodes < 1:
+        raise ConfigError(f"must be at least 1, got {nodes}", item="--nodes")
+    if out and not Path(out).resolve().parent.is_dir():
+        raise ConfigError("the folder for the fitted fabric does not exist", path=out, item="--out")
+    data: dict = {}
+    if measured:
+        try:
+            data = tomllib.loads(Path(measured).read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigError(f"cannot read measurements: {exc}", path=measured) from exc
+    curves = [read_curve(c) for c in curve]
+    name = data.get("name", Path(measured or curve[0]).stem)
     if start:
         base = get_fabric(start).material()
         rho = measured_values(data.get("measured", {})).get("areal_density", base.areal_density)
         base = dataclasses.replace(base, name=name, areal_density=rho)
-    else:
+    elif measured:
         base = fabric_from_dict(data, measured).material()
-    result = fit_material(base, targets_from_measured(data.get("measured", {})))
+    else:
+        raise ConfigError("curves alone need a starting fabric", item="--start")
+    figures: dict = {}
+    material = base
+    if measured:
+        result = fit_material(base, targets_from_measured(data.get("measured", {})))
+        material = result.material
+        figures = result.figures()
+    if curves:
+        cfit = fit_curves(material, curves, mode=mode, nodes=nodes)
+        material = cfit.material
+        figures["curves"] = cfit.rows
+        figures["curve_rig_runs"] = cfit.rig_runs
+        figures["fitted_curves"] = curve_tables(material)
+    figures["values"] = {k: float(getattr(material, k)) for k in MATERIAL_KEYS + OPTIONAL_KEYS}
     if out:
+        sources = [Path(p).name for p in ([measured] if measured else []) + list(curve)]
         doc = {"name": name, "description": data.get("description", ""), "source": data.get("source", ""),
-               "provenance": f"fitted by `efabric lab fit` to {Path(measured).name}",
-               "values": {k: float(getattr(result.material, k)) for k in MATERIAL_KEYS},
-               "measured": data.get("measured", {})}
+               "provenance": f"fitted by `efabric lab fit` to {', '.join(sources)}",
+               "values": {k: v for k, v in figures["values"].items() if k in MATERIAL_KEYS or v > 0},
+               "curves": curve_tables(material), "measured": data.get("measured", {})}
         tmp = Path(out).with_suffix(".toml.part")
         tmp.write_text(tomli_w.dumps(doc))
         tmp.replace(out)
-    _emit(result.figures(), as_json)
+    _emit(figures, as_json)
 
 
 @lab_app.command("cusick")

@@ -47,6 +47,16 @@ def si_shear_to_kes(g: float) -> float:
     return n_per_m_to_gf_per_cm(g) * np.pi / 180.0
 
 
+def kes_hysteresis_to_shear_friction(two_hg: float) -> float:
+    """KES shear hysteresis 2HG (or 2HG5), gf/cm, to the friction element's slip force F = 2HG / 2, N/m."""
+    return 0.5 * gf_per_cm_to_n_per_m(two_hg)
+
+
+def shear_friction_to_kes_hysteresis(force: float) -> float:
+    """Slip force F of the shear friction element, N/m, to the loop width 2HG = 2 F in gf/cm."""
+    return n_per_m_to_gf_per_cm(2.0 * force)
+
+
 def kes_moment_to_si(m_kes: float) -> float:
     """Moment per unit width (e.g. 2HB), gf*cm/cm, to N (1 gf*cm/cm = 9.80665e-3 N)."""
     return m_kes * GRAM_FORCE

@@ -1,9 +1,10 @@
 """The fabric library ("fabric fingerprints"): named fabrics, their measured data and its source.
 
-Each entry is a TOML file in efabric/data/fabrics: [values] in SI (Material field names), and
-[measured.<system>] tables in the units of the test system that produced them (kes, fast,
-feng, arcsim). Missing SI values are converted from the measured tables, then taken from
-DEFAULTS; `Fabric.assumed` lists the ones that were not measured.
+Each entry is a TOML file in efabric/data/fabrics: [values] in SI (Material field names),
+optional [curves.<Material curve field>] tables as in the Material TOML (e.g. written by
+`efabric lab fit`), and [measured.<system>] tables in the units of the test system that
+produced them (kes, fast, feng, arcsim). Missing SI values are converted from the measured
+tables, then taken from DEFAULTS; `Fabric.assumed` lists the ones that were not measured.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from efabric.errors import MaterialError
 from efabric.lab import conversions as cv
-from efabric.physics.material import Material, PiecewiseLinearCurve
+from efabric.physics.material import CURVE_KEYS, Material, PiecewiseLinearCurve, curve_from_table
 
 # Values used where a source does not measure a quantity (typical woven apparel fabric).
 DEFAULTS: dict[str, float] = {
@@ -31,6 +32,7 @@ MATERIAL_KEYS = (
     "areal_density", "thickness", "stretch_warp", "stretch_weft", "shear", "poisson_warp_weft",
     "bending_warp", "bending_weft", "bending_bias",
 )
+OPTIONAL_KEYS = ("shear_friction",)  # Material fields taken only where measured (absent: no friction)
 DIRECTIONS = ("warp", "weft", "bias")
 KES_FORCE_MAX = cv.gf_per_cm_to_n_per_m(500.0)  # KES-FB1 maximum load F_m, N/m
 KES_SHEAR_TENSION = cv.gf_per_cm_to_n_per_m(10.0)  # KES-FB1 shear clamp tension, N/m
@@ -49,22 +51,25 @@ class Fabric:
     values: dict[str, float]
     measured: dict[str, dict[str, float]] = field(default_factory=dict)
     assumed: tuple[str, ...] = ()
+    curves: dict[str, PiecewiseLinearCurve] = field(default_factory=dict)
 
     def bending_length(self, direction: str = "warp") -> float:
         """c = (B / (rho g))^(1/3), m."""
         return cv.bending_length(self.values[f"bending_{direction}"], self.values["areal_density"])
 
     def material(self, nonlinear: bool = False, **overrides: float) -> Material:
-        """The simulation Material; nonlinear attaches Feng's M = k1 k + k2 k^2 as moment curves."""
+        """The simulation Material with the fabric's curves; nonlinear attaches Feng's M = k1 k + k2 k^2
+        as moment curves where no moment curve is given."""
         v = {**self.values, **overrides}
-        curves = {}
+        curves = dict(self.curves)
         if nonlinear:
             for d in DIRECTIONS:
                 k2 = v.get(f"bending_k2_{d}")
-                if k2 is not None:
+                if k2 is not None and f"moment_{d}" not in curves:
                     curves[f"moment_{d}"] = quadratic_moment_curve(v[f"bending_{d}"], k2)
+        optional = {k: float(v[k]) for k in OPTIONAL_KEYS if k in v}
         return Material(name=self.name, source=self.source,
-                        **{k: float(v[k]) for k in MATERIAL_KEYS}, **curves)
+                        **{k: float(v[k]) for k in MATERIAL_KEYS}, **optional, **curves)
 
 
 def quadratic_moment_curve(k1: float, k2: float, kappa_max: float = 250.0, n: int = 11
@@ -80,7 +85,7 @@ def quadratic_moment_curve(k1: float, k2: float, kappa_max: float = 250.0, n: in
 
 
 def _from_kes(kes: dict[str, float]) -> dict[str, float]:
-    """SI values from KES-F results: W mg/cm^2, B gf*cm^2/cm, G gf/cm/deg, EMT %, T mm."""
+    """SI values from KES-F results: W mg/cm^2, B gf*cm^2/cm, G gf/cm/deg, EMT %, T mm, 2HG(5) gf/cm."""
     out: dict[str, float] = {}
     if "W" in kes:
         out["areal_density"] = cv.mg_per_cm2_to_kg_per_m2(kes["W"])
@@ -90,6 +95,10 @@ def _from_kes(kes: dict[str, float]) -> dict[str, float]:
         # The instrument's force includes the clamp tension's share, F = (G12 h + T) tan(phi)
         # (lab/shear.py), so the membrane modulus is the converted slope minus T.
         out["shear"] = cv.kes_shear_to_si(kes["G"]) - KES_SHEAR_TENSION
+    # One friction element gives 2HG = 2HG5 (physics/forces/hysteresis.py); 2HG wins if both are given.
+    for key in ("2HG5", "2HG"):
+        if key in kes:
+            out["shear_friction"] = cv.kes_hysteresis_to_shear_friction(kes[key])
     for d in ("warp", "weft"):
         if f"B_{d}" in kes:
             out[f"bending_{d}"] = cv.kes_bending_to_si(kes[f"B_{d}"])
@@ -150,9 +159,17 @@ def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
     for key in ("areal_density", "bending_warp", "bending_weft"):
         if key not in values:
             raise MaterialError(f"no measured or given value for {key}", path=str(path), item=name)
+    tables = data.get("curves", {})
+    if not isinstance(tables, dict):
+        raise MaterialError("[curves] must be a table of curve tables", path=str(path), item="curves")
+    for key in tables:
+        if key not in CURVE_KEYS:
+            raise MaterialError(f"unknown curve; known: {', '.join(CURVE_KEYS)}", path=str(path),
+                                item=f"curves.{key}")
+    curves = {k: curve_from_table(t, k, str(path)) for k, t in tables.items()}
     return Fabric(name=name, category=data.get("category", ""), description=data.get("description", ""),
                   source=data.get("source", ""), provenance=data.get("provenance", ""),
-                  values=values, measured=measured, assumed=assumed)
+                  values=values, measured=measured, assumed=assumed, curves=curves)
 
 
 def load_fabric(path: Path | str) -> Fabric:
@@ -163,6 +180,16 @@ def load_fabric(path: Path | str) -> Fabric:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise MaterialError(f"cannot read fabric file: {exc}", path=str(p)) from exc
     return fabric_from_dict(data, p)
+
+
+def curve_tables(material: Material) -> dict[str, dict[str, list[float]]]:
+    """The material's curves as [curves] TOML tables (the inverse of fabric_from_dict's parsing)."""
+    out = {}
+    for key, (xk, yk) in CURVE_KEYS.items():
+        curve = getattr(material, key)
+        if curve is not None:
+            out[key] = {xk: list(curve.x), yk: list(curve.y)}
+    return out
 
 
 def library_files() -> list[Path]:

@@ -4,7 +4,8 @@ G is the slope of shear force per unit length against shear angle between 0.5 an
 gf/cm/deg (physics-validation.md 3.2). The lower clamp is fixed; the upper clamp moves sideways
 by 5 cm tan(phi) and carries the tension as nodal forces, free to move along the gauge. The
 force includes the tension's share T tan(phi) (a membrane in simple shear under tension has
-F_s = (G12 h + T/lambda) tan(phi)); shear_modulus_N_m subtracts it.
+F_s = (G12 h + T/lambda) tan(phi)); shear_modulus_N_m subtracts it. A material with shear
+friction (physics/forces/hysteresis.py) runs the full KES cycle and reports 2HG and 2HG5.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from efabric.lab.fast import end_loads
 from efabric.lab.figures import save_figure
 from efabric.lab.rig import equilibrium, figure_axes, reaction
 from efabric.physics.constraints import VertexConstraints
+from efabric.physics.forces.hysteresis import ShearFrictionForce
 from efabric.physics.forces.loads import PointLoads
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
@@ -33,27 +35,45 @@ SLOPE_RANGE_DEG = (0.5, 5.0)
 
 @dataclass
 class ShearResult:
-    """KES-FB1 shear figures and the force (N/m) against angle (deg) curve."""
+    """KES-FB1 figures, the first loading curve 0 -> 8 deg and, with friction, the full loop.
+
+    Forces are per unit clamp length (N/m) against the shear angle (deg); 2HG and 2HG5 are the
+    loop widths at 0.5 and 5 deg (zero for a material without shear friction, whose response is
+    odd in the angle: the loop is not run).
+    """
 
     angle_deg: float
     G_kes_gf_cm_deg: float
     shear_modulus_N_m: float
     shear_angle_deg: np.ndarray = field(repr=False)
     shear_force_N_m: np.ndarray = field(repr=False)
+    two_hg_gf_cm: float = 0.0
+    two_hg5_gf_cm: float = 0.0
+    loop_angle_deg: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    loop_force_N_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def figures(self) -> dict:
         return {"angle_deg": self.angle_deg, "G_kes_gf_cm_deg": self.G_kes_gf_cm_deg,
                 "G_N_m_per_rad": cv.kes_shear_to_si(self.G_kes_gf_cm_deg),
                 "shear_modulus_N_m": self.shear_modulus_N_m, "tension_N_m": TENSION,
+                "2HG_gf_cm": self.two_hg_gf_cm, "2HG5_gf_cm": self.two_hg5_gf_cm,
                 "shear_angle_deg": self.shear_angle_deg.tolist(),
-                "shear_force_N_m": self.shear_force_N_m.tolist()}
+                "shear_force_N_m": self.shear_force_N_m.tolist(),
+                "loop_angle_deg": self.loop_angle_deg.tolist(),
+                "loop_force_N_m": self.loop_force_N_m.tolist()}
 
     def plot(self, path: str) -> None:
         fig, ax = figure_axes((5, 4))
-        ax.plot(self.shear_angle_deg, cv.n_per_m_to_gf_per_cm(1.0) * self.shear_force_N_m, "o-", ms=3)
+        gf = cv.n_per_m_to_gf_per_cm(1.0)
+        if len(self.loop_angle_deg):
+            ax.plot(self.loop_angle_deg, gf * self.loop_force_N_m, "o-", ms=2, label="+8 -> -8 -> +8 deg")
+            ax.legend()
+        else:
+            ax.plot(self.shear_angle_deg, gf * self.shear_force_N_m, "o-", ms=3)
         ax.set_xlabel("shear angle (deg)")
         ax.set_ylabel("shear force (gf/cm)")
-        ax.set_title(f"KES-FB1 shear: G = {self.G_kes_gf_cm_deg:.3f} gf/cm/deg")
+        ax.set_title(f"KES-FB1 shear: G = {self.G_kes_gf_cm_deg:.3f} gf/cm/deg, "
+                     f"2HG = {self.two_hg_gf_cm:.2f}, 2HG5 = {self.two_hg5_gf_cm:.2f} gf/cm")
         ax.grid(alpha=0.3)
         save_figure(fig, path)
 
@@ -97,25 +117,74 @@ def shear_specimen(material: Material, angle_deg: float = 0.0, nx: int = 16, ny:
     return ShearSpecimen(p2, model, lower, upper, c, [PointLoads(upper, f)])
 
 
-def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: int = 4, steps: int = 16
-               ) -> ShearResult:
-    """Shear sweep 0 -> 8 deg (`steps` steps); angle_deg is the warp's angle from the gauge direction.
+def _slopes(angles: np.ndarray, forces: np.ndarray) -> tuple[float, float]:
+    """Slope (N/m per deg) over 0.5..5 deg (either sign), and the slope against tan(phi), N/m."""
+    lo, hi = SLOPE_RANGE_DEG
+    sel = (np.abs(angles) >= lo - 1e-9) & (np.abs(angles) <= hi + 1e-9)
+    per_deg = float(np.polyfit(angles[sel], forces[sel], 1)[0])
+    per_tan = float(np.polyfit(np.tan(np.radians(angles[sel])), forces[sel], 1)[0])
+    return per_deg, per_tan
 
-    The response of this elastic model is odd in the angle, so the -8 deg half is its mirror.
-    """
-    spec = shear_specimen(material, angle_deg, nx, ny)
-    terms = [MembraneForce(spec.model)]
+
+def width_at(up_angle: np.ndarray, up_force: np.ndarray, down_angle: np.ndarray, down_force: np.ndarray,
+             phi: float) -> float:
+    """Loop width (N/m) at +-phi: rising minus falling branch, averaged over the two signs."""
+    def on(a, f, p):
+        order = np.argsort(a)
+        return float(np.interp(p, a[order], f[order]))
+
+    return 0.5 * sum(on(up_angle, up_force, p) - on(down_angle, down_force, p) for p in (phi, -phi))
+
+
+def _sweep(spec: ShearSpecimen, terms: list, friction: ShearFrictionForce | None, path: np.ndarray
+           ) -> np.ndarray:
+    """Clamp force per unit length (N/m) along the angle path (deg), committing friction slip."""
     x = spec.flat()
-    angles = np.linspace(0.0, MAX_ANGLE_DEG, steps + 1)
     forces = []
-    for phi in angles:
+    for phi in path:
         x = equilibrium(spec.model, terms, spec.sheared(x, phi), spec.constraints, loads=spec.tension,
                         force_scale=TENSION * CLAMP_LENGTH, what=f"KES-FB1 shear at {phi:.2f} deg")
         forces.append(float(reaction(terms, x, spec.upper)[0]) / CLAMP_LENGTH)
-    forces = np.array(forces)
-    lo, hi = SLOPE_RANGE_DEG
-    sel = (angles >= lo - 1e-9) & (angles <= hi + 1e-9)
-    slope_deg = float(np.polyfit(angles[sel], forces[sel], 1)[0])  # N/m per degree
-    # F_s = (G + T / lambda) tan(phi): subtract the tension's share per radian of tan(phi).
-    tan_slope = float(np.polyfit(np.tan(np.radians(angles[sel])), forces[sel], 1)[0])
-    return ShearResult(angle_deg, cv.n_per_m_to_gf_per_cm(slope_deg), tan_slope - TENSION, angles, forces)
+        if friction is not None:
+            friction.slip = friction.committed(x)
+    return np.array(forces)
+
+
+def shear_forces(material: Material, angles_deg: np.ndarray, angle_deg: float = 0.0) -> np.ndarray:
+    """Shear force per unit length (N/m) on first loading to the increasing angles (deg)."""
+    spec = shear_specimen(material, angle_deg)
+    friction = ShearFrictionForce(spec.model) if material.shear_friction > 0 else None
+    terms = [MembraneForce(spec.model)] + ([] if friction is None else [friction])
+    return _sweep(spec, terms, friction, np.asarray(angles_deg, dtype=float))
+
+
+def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: int = 4, steps: int = 16
+               ) -> ShearResult:
+    """Shear sweep 0 -> 8 deg in `steps` steps; angle_deg is the warp's angle from the gauge direction.
+
+    Without shear friction the response is odd in the angle, so G comes from that sweep. With it
+    the rig goes on +8 -> -8 -> +8 deg (the KES cycle), committing the friction slip after each
+    step; G is then the mean slope of the two branches over 0.5..5 deg, and 2HG, 2HG5 the widths.
+    """
+    spec = shear_specimen(material, angle_deg, nx, ny)
+    membrane = MembraneForce(spec.model)
+    friction = ShearFrictionForce(spec.model) if material.shear_friction > 0 else None
+    terms = [membrane] if friction is None else [membrane, friction]
+    half = np.linspace(0.0, MAX_ANGLE_DEG, steps + 1)
+    path = half if friction is None else np.concatenate(
+        [half, np.linspace(MAX_ANGLE_DEG, -MAX_ANGLE_DEG, 2 * steps + 1)[1:],
+         np.linspace(-MAX_ANGLE_DEG, MAX_ANGLE_DEG, 2 * steps + 1)[1:]])
+    forces = _sweep(spec, terms, friction, path)
+    first = slice(0, steps + 1)
+    if friction is None:
+        per_deg, per_tan = _slopes(path, forces)
+        return ShearResult(angle_deg, cv.n_per_m_to_gf_per_cm(per_deg), per_tan - TENSION, path, forces)
+    down = slice(steps, 3 * steps + 1)
+    up = slice(3 * steps, 5 * steps + 1)
+    slopes = [_slopes(path[b], forces[b]) for b in (down, up)]
+    per_deg, per_tan = np.mean(slopes, axis=0)
+    two_hg, two_hg5 = (cv.n_per_m_to_gf_per_cm(width_at(path[up], forces[up], path[down], forces[down], p))
+                       for p in (0.5, 5.0))
+    # F_s = (G + T / lambda) tan(phi) on each branch: subtract the tension's share.
+    return ShearResult(angle_deg, cv.n_per_m_to_gf_per_cm(float(per_deg)), float(per_tan) - TENSION,
+                       path[first], forces[first], two_hg, two_hg5, path, forces)

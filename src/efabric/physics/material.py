@@ -89,6 +89,7 @@ class Material:
     damping_mass: float = 0.0  # w_d / m, 1/s (mass-proportional damping)
     damping_strain: float = 0.0  # s (stiffness-proportional strain-rate damping)
     friction: float = 0.3  # Coulomb coefficient against bodies
+    shear_friction: float = 0.0  # slip force of the yarn-friction shear element, N/m (0: none)
     curve_warp: PiecewiseLinearCurve | None = None  # stress (N/m) vs strain
     curve_weft: PiecewiseLinearCurve | None = None
     curve_shear: PiecewiseLinearCurve | None = None  # shear force (N/m) vs engineering gamma
@@ -114,7 +115,7 @@ class Material:
         nu21 = self.poisson_warp_weft * self.stretch_weft / self.stretch_warp
         if not (0 <= self.poisson_warp_weft and self.poisson_warp_weft * nu21 < 1):
             raise MaterialError("Poisson ratios need 0 <= nu12 and nu12*nu21 < 1", item=self.name)
-        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0:
+        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0 or self.shear_friction < 0:
             raise MaterialError("damping and friction must not be negative", item=self.name)
 
     @property
@@ -136,7 +137,7 @@ class Material:
         return bending_rigidity_at(theta, self.bending_warp, self.bending_weft, self.bending_bias)
 
 
-_CURVE_KEYS = {  # TOML table -> (x key, y key)
+CURVE_KEYS = {  # TOML table -> (x key, y key)
     "curve_warp": ("strain", "stress"),
     "curve_weft": ("strain", "stress"),
     "curve_shear": ("strain", "stress"),
@@ -163,8 +164,9 @@ def _number(data: dict, key: str, path: str) -> float:
     return float(value)
 
 
-def _curve(table, key: str, path: str) -> PiecewiseLinearCurve:
-    xk, yk = _CURVE_KEYS[key]
+def curve_from_table(table, key: str, path: str) -> PiecewiseLinearCurve:
+    """A curve from its TOML table ({strain, stress} or {curvature, moment} arrays, SI), through (0, 0)."""
+    xk, yk = CURVE_KEYS[key]
     if not isinstance(table, dict) or set(table) != {xk, yk}:
         raise MaterialError(f"must be a table with exactly the arrays {xk!r} and {yk!r}", path=path, item=key)
     arrays = []
@@ -186,10 +188,10 @@ def _curve(table, key: str, path: str) -> PiecewiseLinearCurve:
 
 def material_from_dict(data: dict, path: str = "<material>", default_name: str = "material") -> Material:
     """A Material from a parsed Material TOML table (docs/formats.md "Material TOML"), SI units."""
-    scalar = [f.name for f in fields(Material) if f.name not in _CURVE_KEYS and f.name not in _TEXT_KEYS]
+    scalar = [f.name for f in fields(Material) if f.name not in CURVE_KEYS and f.name not in _TEXT_KEYS]
     required = [f.name for f in fields(Material) if f.name in scalar and f.default is MISSING]
     for key in data:
-        if key not in scalar and key not in _CURVE_KEYS and key not in _TEXT_KEYS:
+        if key not in scalar and key not in CURVE_KEYS and key not in _TEXT_KEYS:
             raise MaterialError("unknown field", path=path, item=key)
     for key in required:
         if key not in data:
@@ -198,7 +200,7 @@ def material_from_dict(data: dict, path: str = "<material>", default_name: str =
         if key in data and not isinstance(data[key], str):
             raise MaterialError("must be a string", path=path, item=key)
     values: dict = {k: _number(data, k, path) for k in scalar if k in data}
-    values.update({k: _curve(data[k], k, path) for k in _CURVE_KEYS if k in data})
+    values.update({k: curve_from_table(data[k], k, path) for k in CURVE_KEYS if k in data})
     name = data.get("name", default_name)
     try:
         return Material(name=name, source=data.get("source", ""), **values)

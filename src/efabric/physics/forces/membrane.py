@@ -7,7 +7,8 @@ Green strain (E11, E22, gamma12). The energy per triangle is W = A0 psi(E11, E22
 - linear material: psi = 1/2 e^T Q e (orthotropic St. Venant-Kirchhoff, Q the plane-stress matrix);
 - with curves: the fibre strains eps_i = sqrt(1 + 2 E_ii) - 1 (exact stretch of the warp and weft
   threads) enter psi = [Phi1(eps1) + Phi2(eps2)] / Delta + Q12 eps1 eps2 + Phi_g(gamma), with Phi
-  the integral of each curve (linear axes use Phi = E eps^2 / 2). With nu12 = 0 a uniaxial strip
+  the integral of each curve (linear axes use Phi = E eps^2 / 2; the shear curve is mirrored to
+  negative gamma, Phi_g(gamma) = Phi_g(|gamma|)). With nu12 = 0 a uniaxial strip
   reproduces the curve exactly as nominal stress (N/m) against engineering strain.
 Forces are -dW/dx: along each edge, tension t_k d_k (the paper's "stress times edge length").
 """
@@ -99,7 +100,10 @@ def _density(e, mat, q, delta, moduli, curved, cx, cy, cphi, cn, s, h):
     lam2 = np.sqrt(max(1.0 + 2.0 * e[1], _MIN_STRETCH))
     f1, k1, p1 = _axis_law(mat, 0, lam1 - 1.0, moduli[mat, 0], cx, cy, cphi, cn)
     f2, k2, p2 = _axis_law(mat, 1, lam2 - 1.0, moduli[mat, 1], cx, cy, cphi, cn)
-    fg, kg, pg = _axis_law(mat, 2, e[2], moduli[mat, 2], cx, cy, cphi, cn)
+    # an orthotropic fabric's shear response is odd in gamma: the curve (given for gamma >= 0) is mirrored
+    fg, kg, pg = _axis_law(mat, 2, abs(e[2]), moduli[mat, 2], cx, cy, cphi, cn)
+    if e[2] < 0.0:
+        fg = -fg
     n1 = f1 / dl + q12 * (lam2 - 1.0)
     n2 = f2 / dl + q12 * (lam1 - 1.0)
     s[0] = n1 / lam1
