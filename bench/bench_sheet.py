@@ -4,7 +4,8 @@ A 1 m x 1 m sheet starts horizontal at 1 m height, pinned at the two corners of 
 falls for 2 s under gravity (areal density 0.2 kg/m^2, E*h = 1000 N/m, nu = 0.3, B = 1e-6 N*m).
 Each run happens in its own process (separate peak memory); accuracy is the free-corner height
 error at 2 s, and its RMS over the 60 Hz frames of the run, against efabric's implicit run with a
-ten times smaller step (same scheme and Newton settings).
+ten times smaller step (same scheme, up to 20 Newton iterations a step). Beside a BDF2 run the
+backward Euler settings used before BDF2 (3 Newton iterations, residual merit) run for comparison.
 
     taskset -c 0 .venv/bin/python bench/bench_sheet.py [--sizes 25,100] [--scheme bdf2] [--quick] [--json]
 """
@@ -28,6 +29,7 @@ BENDING = 1e-6  # N*m
 HEIGHT = 1.0  # m
 INTEGRATOR = "discrete"  # MuJoCo 3.17 integrates flex elasticity implicitly only here
 FRAME = 1 / 60  # s, corner-height samples
+REFERENCE_NEWTON = 20  # Newton iterations per step of the dt/10 reference: (nearly) every step converges
 
 
 def sheet_mesh(n: int):
@@ -47,7 +49,7 @@ def mean_edge_strain(x: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> floa
 
 
 def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max_newton: int,
-                merit: str) -> dict:
+                merit: str, refresh: float) -> dict:
     from efabric.physics.forces.bending import BendingForce
     from efabric.physics.forces.loads import Gravity
     from efabric.physics.forces.membrane import MembraneForce
@@ -70,7 +72,7 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max
     if solver == "implicit":
         forces = [MembraneForce(model, projected=True), Gravity(model)]
         options = {"strict": False, "max_newton": max_newton, "newton_tol": 1e-3,
-                   "lagged": [BendingForce(model)], "scheme": scheme, "merit": merit}
+                   "lagged": [BendingForce(model)], "scheme": scheme, "merit": merit, "refresh": refresh}
         ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
         stepper = ImplicitEuler(model, forces, **options)
         start, cpu = time.perf_counter(), time.process_time()
@@ -177,7 +179,7 @@ def run_mujoco(n: int, timestep: float, seconds: float) -> dict:
 def worker(args) -> None:
     if args.worker in ("implicit", "ode"):
         out = run_efabric(args.size, args.dt, args.seconds, args.worker, args.scheme, args.max_newton,
-                          args.merit)
+                          args.merit, args.refresh)
     elif args.worker == "pypbd":
         out = run_pypbd(args.size, args.dt, args.seconds, args.iterations, args.substeps)
     else:
@@ -190,19 +192,31 @@ def worker(args) -> None:
     print(json.dumps(out))
 
 
-def spawn(name: str, size: int, dt: float, seconds: float, **extra) -> dict:
+def start(name: str, size: int, dt: float, seconds: float, cpu: int | None = None,
+          **extra) -> subprocess.Popen:
+    """A worker process (one thread; pinned to `cpu` if given, else on the parent's cores)."""
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", name, "--size", str(size), "--dt", repr(dt),
            "--seconds", repr(seconds)]
     for key, value in extra.items():
         cmd += [f"--{key}", str(value)]
     env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                MKL_NUM_THREADS="1")
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    pin = None if cpu is None else (lambda: os.sched_setaffinity(0, {cpu}))
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=pin)
+
+
+def finish(proc: subprocess.Popen, seconds: float) -> dict:
+    out, err = proc.communicate()
     if proc.returncode != 0:
-        return {"error": proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "failed"}
-    row = json.loads(proc.stdout.strip().splitlines()[-1])
+        return {"error": err.strip().splitlines()[-1] if err.strip() else "failed"}
+    row = json.loads(out.strip().splitlines()[-1])
     row["sim_seconds_per_wall_second"] = seconds / row["wall"]
     return row
+
+
+def spawn(name: str, size: int, dt: float, seconds: float, **extra) -> dict:
+    return finish(start(name, size, dt, seconds, **extra), seconds)
 
 
 def main() -> None:
@@ -214,9 +228,15 @@ def main() -> None:
     ap.add_argument("--max-newton", type=int, default=5, help="efabric Newton iterations per step")
     ap.add_argument("--merit", default="energy", choices=["energy", "residual"],
                     help="efabric line-search merit")
+    ap.add_argument("--refresh", type=float, default=0.25,
+                    help="efabric: refactorise when an iteration leaves > this x the squared residual")
     ap.add_argument("--quick", action="store_true", help="smoke run: 10 x 10 vertices, 0.2 s")
     ap.add_argument("--no-peers", action="store_true", help="skip pyPBD and MuJoCo")
     ap.add_argument("--no-ode", action="store_true", help="skip the efabric ODE (BDF) run")
+    ap.add_argument("--no-euler", action="store_true",
+                    help="skip the backward Euler run (3 Newton iterations, residual merit) beside BDF2")
+    ap.add_argument("--reference-cpu", type=int,
+                    help="run the dt/10 reference at the same time, pinned to this core")
     ap.add_argument("--no-reference", action="store_true", help="skip the dt/10 reference (no errors)")
     ap.add_argument("--json", action="store_true", help="print the table as JSON")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
@@ -231,17 +251,29 @@ def main() -> None:
     sizes = [10] if args.quick else [int(s) for s in args.sizes.split(",")]
     seconds = 0.2 if args.quick else args.seconds
     rows = []
-    ours = {"scheme": args.scheme, "max-newton": args.max_newton, "merit": args.merit}
+    ours = {"scheme": args.scheme, "max-newton": args.max_newton, "merit": args.merit,
+            "refresh": args.refresh}
+    converged = dict(ours, **{"max-newton": REFERENCE_NEWTON, "refresh": 0.25})
+    before = {"scheme": "euler", "max-newton": 3, "merit": "residual", "refresh": 0.25}
     for n in sizes:
-        runs = {"efabric implicit": spawn("implicit", n, args.dt, seconds, **ours)}
-        if not args.no_reference:
-            runs["efabric implicit dt/10 (reference)"] = spawn("implicit", n, args.dt / 10, seconds, **ours)
+        # the reference is not timed against the others: with --reference-cpu it runs beside them
+        pending = None if args.no_reference else start("implicit", n, args.dt / 10, seconds,
+                                                       args.reference_cpu, **converged)
+        runs = {}
+        if pending is not None and args.reference_cpu is None:
+            runs["efabric implicit dt/10 (reference)"] = finish(pending, seconds)
+            pending = None
+        runs["efabric implicit"] = spawn("implicit", n, args.dt, seconds, **ours)
+        if args.scheme != "euler" and not args.no_euler:
+            runs["efabric implicit, backward Euler"] = spawn("implicit", n, args.dt, seconds, **before)
         if n <= 25 and not args.no_ode:
             runs["efabric ODE (BDF)"] = spawn("ode", n, args.dt, seconds)
         if not args.no_peers:
             runs["pyPBD (XPBD)"] = spawn("pypbd", n, 1 / 60, seconds, iterations=args.iterations,
                                          substeps=args.substeps)
             runs["MuJoCo flex"] = spawn("mujoco", n, args.mujoco_dt, seconds)
+        if pending is not None:
+            runs["efabric implicit dt/10 (reference)"] = finish(pending, seconds)
         reference = runs.get("efabric implicit dt/10 (reference)", {})
         ref, ref_path = reference.get("corner_height"), reference.get("corner_heights")
         wall = runs["efabric implicit"].get("wall")
