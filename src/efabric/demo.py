@@ -49,10 +49,13 @@ def pattern_summary(name: str, pattern, seams, meshes, min_angle: float = 28.0) 
 
 
 def demo_scene(garment: str, duration: float = 8.0) -> Scene:
-    """The demo's scene: the bundled garment on the default female avatar, cotton shirting."""
+    """The demo's scene: the bundled garment on the default female avatar, cotton shirting;
+    one (linearised) Newton iteration per step, and 1/30 s steps once the seams are closed."""
     scene = Scene()
     scene.garment.bundled = garment
     scene.simulation.duration = duration
+    scene.simulation.newton_iterations = 1
+    scene.simulation.drape_time_step = 1 / 30
     return scene
 
 

@@ -66,3 +66,16 @@ def test_a_band_placed_around_wraps_once_with_its_ends_meeting():
     left, right = np.isclose(v[:, 0], 0), np.isclose(v[:, 0], length)
     assert np.allclose(x[left], x[right], atol=2e-3)
     assert np.allclose(np.hypot(x[:, 0], x[:, 1]), 0.16, rtol=1e-3)
+
+
+def test_a_girth_enlarges_the_ellipse_so_front_and_back_do_not_overlap():
+    body = cylinder_body()
+    v, _ = rectangle_mesh(0.7, 0.3, 8, 4)  # two of these (1.4 m) would overlap on a 1.07 m circle
+    girth = 1.1 * 2 * 0.7
+    front = place_piece(v, (0.0, 1.0), Placement("front", "waist", clearance=0.02, girth=girth), body)
+    back = place_piece(v, (0.0, 1.0), Placement("back", "waist", clearance=0.02, girth=girth), body)
+    radius = np.hypot(front[:, 0], front[:, 1])
+    np.testing.assert_allclose(radius, girth / (2 * np.pi), rtol=2e-3)  # a circle grown to the girth
+    # the two pieces' side edges stay apart: the gap is the girth's 10 % spread over two sides
+    ends = np.arctan2(front[:, 1], front[:, 0]).max(), np.arctan2(back[:, 1], back[:, 0]).min()
+    assert 0.0 < ends[1] - ends[0]

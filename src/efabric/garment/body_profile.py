@@ -35,6 +35,15 @@ class Ellipse:
     def scaled(self, factor: float) -> Ellipse:
         return Ellipse(self.centre, factor * self.a, factor * self.b)
 
+    def grown(self, perimeter: float) -> Ellipse:
+        """The ellipse with both semi-axes enlarged by the same length to the given perimeter."""
+        lo, hi = 0.0, perimeter / 4.0
+        for _ in range(60):  # the perimeter grows monotonically with the added length
+            mid = 0.5 * (lo + hi)
+            short = Ellipse(self.centre, self.a + mid, self.b + mid).perimeter < perimeter
+            lo, hi = (mid, hi) if short else (lo, mid)
+        return Ellipse(self.centre, self.a + hi, self.b + hi)
+
     def angle_at_arc(self, theta0: float, arc: np.ndarray) -> np.ndarray:
         """Parameter angles reached by walking signed arc lengths `arc` (m) from theta0, CCW positive."""
         t = np.linspace(theta0 - 2 * np.pi, theta0 + 2 * np.pi, 4097)

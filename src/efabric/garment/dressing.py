@@ -27,6 +27,7 @@ from efabric.physics.solvers.implicit import ImplicitEuler
 
 FrameCallback = Callable[[float, np.ndarray], None]
 MERGE_EVERY = 10
+STALL = 0.95
 
 
 @dataclass
@@ -56,6 +57,29 @@ class DressingRun:
         return self.state.x[self.survivor]
 
 
+class _Timed:
+    """A force term or collision handler that adds its wall time to timings[key]."""
+
+    def __init__(self, inner, timings: dict[str, float], key: str):
+        self.inner, self.timings, self.key = inner, timings, key
+
+    def _timed(self, call, *args):
+        t0 = time.perf_counter()
+        try:
+            return call(*args)
+        finally:
+            self.timings[self.key] = self.timings.get(self.key, 0.0) + time.perf_counter() - t0
+
+    def evaluate(self, x, v, t, jacobian=False):
+        return self._timed(self.inner.evaluate, x, v, t, jacobian)
+
+    def begin_step(self, x, v, dt, constraints):
+        return self._timed(self.inner.begin_step, x, v, dt, constraints)
+
+    def end_step(self, x_start, x_end, v_end, dt):
+        return self._timed(self.inner.end_step, x_start, x_end, v_end, dt)
+
+
 class Dresser:
     """Runs the dressing of one assembled garment on a body under a scene's settings."""
 
@@ -64,7 +88,7 @@ class Dresser:
         self.body_vertices = np.asarray(body_vertices, dtype=float)
         self.body_faces = np.asarray(body_faces, dtype=np.int64)
         n = cloth.model.n_vertices
-        self.run = DressingRun(
+        self.run = run = DressingRun(
             model=cloth.model,
             state=cloth.model.state(cloth.positions),
             survivor=np.arange(n),
@@ -72,7 +96,11 @@ class Dresser:
             original_pairs=cloth.seam_pairs.copy(),
             belt=cloth.belt.copy(),
         )
+        self.draping = not self._joining()
+        self._worst_gap: float | None = None
         self._build()
+        # placement may leave points in the body (bands shorter than the fitted ellipse)
+        run.state.x = self.body.project_out(run.state.x)[0]
 
     def _build(self) -> None:
         """Force terms, solver and collision handler for the current model."""
@@ -80,7 +108,7 @@ class Dresser:
         model = run.model
         g = s.loads.gravity
         # seam joining first (the paper's two phases): gravity waits until the seams have closed
-        self.gravity = ScaledForce(Gravity(model, g), 0.0 if self._joining() else 1.0)
+        self.gravity = ScaledForce(Gravity(model, g), 1.0 if self.draping else 0.0)
         forces = [
             MembraneForce(model, projected=True),
             BendingForce(model, psd=True),
@@ -101,16 +129,25 @@ class Dresser:
                 layers.ignore(np.unique(run.pairs))
             forces.append(layers)  # repulsion as a force; impulses and CCD as a handler
             handlers.append(layers)
-        self.solver = ImplicitEuler(model, forces, newton_tol=s.simulation.precision, max_newton=4,
-                                    strict=False)
+        timed = [_Timed(f, run.timings, "forces") for f in forces]
+        self.solver = ImplicitEuler(model, timed, newton_tol=s.simulation.precision,
+                                    max_newton=s.simulation.newton_iterations, strict=False)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
                             s.collision.friction, fixed=model.fixed, gravity=g)
         if len(run.pairs):
             body.mark_seam(np.unique(run.pairs))
-        if len(run.belt):
-            body.mark_sticky(run.belt)
+        if len(run.belt) and self.draping:
+            body.mark_sticky(run.belt)  # belts stick once the seams are closed, not while joining
         self.body = body
-        self.collision = CollisionSet([*handlers, body])  # the body last: it has the final word
+        # the body last: it has the final word
+        self.collision = _Timed(CollisionSet([*handlers, body]), run.timings, "collisions")
+
+    def _start_draping(self) -> None:
+        """End of the seam-joining phase: gravity on, belt points may stick to the body."""
+        self.draping = True
+        self.gravity.factor = 1.0
+        if len(self.run.belt):
+            self.body.mark_sticky(self.run.belt)
 
     def _joining(self) -> bool:
         """Still in the seam-joining phase: pairs open and within the closing time."""
@@ -119,19 +156,36 @@ class Dresser:
     def step(self, dt: float) -> None:
         """One server step, then merging of the seam pairs that have closed."""
         run = self.run
-        self.gravity.factor = 0.0 if self._joining() else 1.0
+        if not self.draping and not self._joining():
+            self._start_draping()
         t0 = time.perf_counter()
         run.state = self.solver.step(run.state, dt, collision=self.collision)
         run.steps += 1
         run.newton += int(run.state.info.get("newton", 0))
         t1 = time.perf_counter()
-        run.timings["step"] = run.timings.get("step", 0.0) + t1 - t0
+        run.timings["step"] = run.timings.get("step", 0.0) + t1 - t0  # forces and collisions included
         # merges rebuild the model, so they are batched: every MERGE_EVERY steps, or when all closed
         if len(run.pairs):
-            close = seam_gaps(run.state.x, run.pairs) < self.scene.seams.merge_distance
+            gaps = seam_gaps(run.state.x, run.pairs)
+            close = gaps < self.scene.seams.merge_distance
+            if run.steps % MERGE_EVERY == 0 or not self._joining():
+                close |= self._sewn(gaps)
             if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
                 self._merge(close)
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
+
+    def _sewn(self, gaps: np.ndarray) -> np.ndarray:
+        """Pairs sewn shut where they are: once the closing has stalled (the largest gap shrank by
+        less than STALL over MERGE_EVERY steps), those within sew_distance; all of them once the
+        closing time is over. The springs cannot close the last millimetres where cloth tension
+        balances them, nor pull a partner caught on the other side of an arm."""
+        if not self._joining():
+            return np.ones(len(gaps), dtype=bool)
+        worst, last = float(gaps.max()), self._worst_gap
+        self._worst_gap = worst
+        if last is None or worst < STALL * last:
+            return np.zeros(len(gaps), dtype=bool)
+        return gaps < self.scene.seams.sew_distance
 
     def _merge(self, mask: np.ndarray) -> None:
         run = self.run
@@ -139,7 +193,11 @@ class Dresser:
         res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
         run.survivor = res.survivor[run.survivor]
         run.model = res.model
-        run.state = State(res.x, res.v, run.state.t, run.state.info)
+        # a survivor at the midpoint of partners on either side of a curved body can be inside it
+        x = res.x
+        joined = np.unique(res.survivor[run.pairs[mask]])
+        x[joined] = previous.project_out(x[joined])[0]
+        run.state = State(x, res.v, run.state.t, run.state.info)
         run.pairs = res.remaining_pairs
         run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
         run.merges += 1
@@ -149,20 +207,23 @@ class Dresser:
     def simulate(
         self, duration: float, dt: float, frame_rate: float,
         on_frame: FrameCallback | None = None, progress: Callable[[float], None] | None = None,
+        drape_dt: float | None = None,
     ) -> None:
-        """Advance `duration` s in steps of dt, calling on_frame(t, original_positions) at frame_rate."""
+        """Advance `duration` s in steps of dt (drape_dt once every seam is closed and gravity is on),
+        calling on_frame(t, original_positions) at frame_rate."""
         frame_dt = 1.0 / frame_rate
         next_frame = self.run.state.t
         if on_frame is not None:
             on_frame(self.run.state.t, self.run.original_positions())
             next_frame += frame_dt
-        steps = int(round(duration / dt))
-        for _ in range(steps):
-            self.step(dt)
+        end = self.run.state.t + duration
+        while self.run.state.t < end - 1e-9:
+            h = drape_dt if drape_dt and self.draping and not len(self.run.pairs) else dt
+            self.step(min(h, end - self.run.state.t))
             t = self.run.state.t
             if on_frame is not None and t >= next_frame - 1e-9:
                 on_frame(t, self.run.original_positions())
-                next_frame += frame_dt
+                next_frame += frame_dt * max(1.0, np.floor((t - next_frame) / frame_dt + 1e-9) + 1.0)
             if progress is not None:
                 progress(t)
 

@@ -24,6 +24,8 @@ from efabric.patterns.seams import Seam
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
 from efabric.physics.material import load_material
 
+RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed around the body
+
 
 @dataclass(frozen=True)
 class PreparedGarment:
@@ -33,12 +35,16 @@ class PreparedGarment:
 
 
 def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]:
-    """Slots from piece names: *front* / *back* at the waist (skirts) or shoulders (dresses);
-    bands (*band*) wrap around with their front part centred on the front."""
+    """Slots from piece names: *front* / *back* at the waist (skirts) or above the shoulders
+    (dresses: the top at the neck, so the shoulder seams meet over the shoulders, not through
+    the body); bands (*band*) wrap around with their front part centred on the front.
+
+    Front and back share one ellipse, at least RING_EASE times their widest rows long, so that
+    a flared hem does not overlap itself at the sides."""
     out: dict[str, Placement] = {}
-    top = "waist"
-    if any("dress" in n for n in garment.meshes):
-        top = "shoulder_left"
+    top, offset = ("neck", 0.01) if any("dress" in n for n in garment.meshes) else ("waist", 0.0)
+    widths = {n: float(np.ptp(grain_frame(m.vertices, m.grain)[:, 0])) for n, m in garment.meshes.items()}
+    girth = RING_EASE * sum(w for n, w in widths.items() if "band" not in n.lower())
     for name, mesh in garment.meshes.items():
         lower = name.lower()
         if "band" in lower:
@@ -46,10 +52,8 @@ def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]
             height = float(np.ptp(p[:, 1]))
             out[name] = Placement("around", "waist", offset=height, clearance=0.02,
                                   anchor=_front_anchor(garment, name))
-        elif "back" in lower:
-            out[name] = Placement("back", top, offset=0.01 if top != "waist" else 0.0)
         else:
-            out[name] = Placement("front", top, offset=0.01 if top != "waist" else 0.0)
+            out[name] = Placement("back" if "back" in lower else "front", top, offset=offset, girth=girth)
     return out
 
 
@@ -90,7 +94,8 @@ def run_dressing(
     sim = scene.simulation
     with TrajectoryWriter(trj, topology) as writer:
         dresser.simulate(sim.duration, sim.time_step, sim.frame_rate,
-                         on_frame=lambda t, x: writer.write(t, x.astype(np.float32)), progress=progress)
+                         on_frame=lambda t, x: writer.write(t, x.astype(np.float32)), progress=progress,
+                         drape_dt=sim.drape_time_step)
         writer.set_survivor(dresser.run.original_survivor())
     wall = time.perf_counter() - wall0
     run = dresser.run
@@ -104,6 +109,7 @@ def run_dressing(
         "simulated_seconds": float(run.state.t),
         "wall_seconds": round(wall, 3),
         "time_step_s": sim.time_step,
+        "drape_time_step_s": sim.drape_time_step or sim.time_step,
         "steps": run.steps,
         "newton_iterations": run.newton,
         "seam_pairs": int(len(run.original_pairs)),

@@ -25,7 +25,9 @@ class Placement:
 
     The piece's top (along its grain) sits `offset` m above landmark `height`; `clearance` is
     the gap between body and cloth; `anchor` is the piece x (grain frame) put on the slot, by
-    default the middle of the piece; `transform` (4x4, metres) replaces the automatic placement.
+    default the middle of the piece; `girth` (m) is the least perimeter of the ellipse, so that
+    pieces sharing it (a flared front and back) do not overlap; `transform` (4x4, metres)
+    replaces the automatic placement.
     """
 
     slot: str = "front"
@@ -34,6 +36,7 @@ class Placement:
     clearance: float = 0.03
     transform: tuple[tuple[float, ...], ...] | None = None
     anchor: float | None = None
+    girth: float = 0.0
 
 
 def grain_frame(points: np.ndarray, grain: tuple[float, float]) -> np.ndarray:
@@ -68,6 +71,8 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
     ellipse = enclosing_ellipse(
         avatar.vertices, avatar.faces, float(z.min()), float(z.max()), centre, placement.clearance
     )
+    if ellipse.perimeter < placement.girth:
+        ellipse = ellipse.grown(placement.girth)
     if placement.slot == "around":
         # a band wraps once: its ends meet when the ellipse's perimeter equals its length
         ellipse = ellipse.scaled(min(1.0, float(np.ptp(p[:, 0])) / ellipse.perimeter))

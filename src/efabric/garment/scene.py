@@ -19,6 +19,10 @@ class SimulationSettings(_Section):
     duration: float = Field(18.0, gt=0, description="simulated time, s")
     time_step: float = Field(1 / 60, gt=0, description="solver step (the implicit solver's dt), s")
     precision: float = Field(1e-3, gt=0, lt=1, description="Newton stops at this RMS velocity residual, m/s")
+    newton_iterations: int = Field(4, ge=1, description="Newton iterations per step at most (1: linearised)")
+    drape_time_step: float | None = Field(
+        None, gt=0, description="solver step once every seam is closed (default: time_step), s"
+    )
     solver: Literal["implicit"] = "implicit"  # dressing needs per-step collision handling
     frame_rate: float = Field(30.0, gt=0, description="frames written per simulated second")
 
@@ -54,6 +58,9 @@ class SeamSettings(_Section):
         3.0, ge=0, description="gravity stays off while seams close, at most this long, s"
     )
     merge_distance: float = Field(1e-3, gt=0, description="pairs closer than this merge, m")
+    sew_distance: float = Field(
+        0.02, ge=0, description="once closing stalls or its time is over, pairs closer than this merge, m"
+    )
 
 
 class CollisionSettings(_Section):

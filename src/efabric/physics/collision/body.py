@@ -152,6 +152,15 @@ class BodyCollider:
                                              hsh.items, radius)
         return dist, normal
 
+    def project_out(self, points: np.ndarray, radius: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+        """Points inside the body or closer than the thickness (within `radius` m of the surface)
+        moved along the outward normal to the thickness; returns (points, moved mask)."""
+        p = np.array(points, dtype=float)
+        dist, normal = self.signed_distance(p, radius)
+        moved = np.isfinite(dist) & (dist < self.thickness)
+        p[moved] += (self.thickness - dist[moved])[:, None] * normal[moved]
+        return p, moved
+
     # -- internals -----------------------------------------------------------------------------
     def _set_body(self, vertices: np.ndarray) -> None:
         self.vertices = np.ascontiguousarray(vertices, dtype=float)

@@ -1,0 +1,97 @@
+"""Dressing benchmark: the bundled garments on the default avatar, end to end (issue 4's targets).
+
+Per garment: vertices, triangles, avatar triangles, simulated and wall seconds, wall seconds per
+simulated second, the largest seam gap, cloth vertices inside the body, intersecting cloth
+triangle pairs, and where the time went: collisions (body and self, begin and end of step),
+forces with their Jacobians, the solver's own work (assembly, factorisations, linear solves:
+the step's time less forces and collisions) and seams (merging, rebuilding the model).
+
+Run: .venv/bin/python bench/bench_dressing.py [--garment skirt --garment dress] [--spacing 0.06]
+     [--duration 18] [--json]
+     .venv/bin/python bench/bench_dressing.py --large   (a ~10,000-vertex dress on a ~20,000-
+     triangle avatar, a short run: wall time per simulated second)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from efabric.avatar.parametric import default_avatar, female, generate_body
+from efabric.demo import demo_scene
+from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.patterns.pipeline import prepare_garment
+
+LARGE_SPACING = 0.0128  # the dress at this spacing has about 10,000 vertices
+LARGE_BODY_SPACING = 0.0152  # the parametric female at about 20,000 triangles (bench_collision)
+
+
+def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: float | None,
+          avatar=None) -> dict:
+    scene = demo_scene(garment, duration)
+    scene.garment.spacing = spacing
+    scene.simulation.newton_iterations = newton
+    scene.simulation.drape_time_step = drape_dt
+    pattern, seams, meshes = prepare_garment(garment, spacing=spacing)
+    avatar = avatar or default_avatar("female")
+    with tempfile.TemporaryDirectory() as out:
+        s = run_dressing(PreparedGarment(pattern, seams, meshes), avatar, scene, Path(out), label=garment)
+    split = s["time_split_s"]
+    forces, collisions = split.get("forces", 0.0), split.get("collisions", 0.0)
+    return {
+        "garment": garment,
+        "spacing_m": spacing,
+        "vertices": s["vertices"],
+        "triangles": s["triangles"],
+        "avatar_triangles": s["avatar_triangles"],
+        "simulated_s": round(s["simulated_seconds"], 3),
+        "wall_s": s["wall_seconds"],
+        "wall_per_simulated_s": round(s["wall_seconds"] / s["simulated_seconds"], 3),
+        "steps": s["steps"],
+        "newton_iterations": s["newton_iterations"],
+        "largest_seam_gap_m": s["largest_seam_gap_m"],
+        "inside_body": s["cloth_vertices_inside_body"],
+        "intersecting_pairs": s["intersecting_cloth_triangle_pairs"],
+        "time_s": {
+            "collisions": round(collisions, 2),
+            "forces_and_jacobians": round(forces, 2),
+            "solver_assembly_and_linear_solves": round(split.get("step", 0.0) - forces - collisions, 2),
+            "seams": round(split.get("seams", 0.0), 2),
+        },
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--garment", action="append", choices=["skirt", "dress"])
+    ap.add_argument("--spacing", type=float, default=0.06, help="pattern spacing, m")
+    ap.add_argument("--duration", type=float, default=18.0, help="simulated seconds")
+    ap.add_argument("--newton", type=int, default=1, help="Newton iterations per step at most")
+    ap.add_argument("--drape-dt", type=float, default=1 / 30, help="time step once the seams are closed, s")
+    ap.add_argument("--large", action="store_true", help="the ~10k-vertex dress on a ~20k-triangle avatar")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    if args.large:
+        body = generate_body(female(), spacing=LARGE_BODY_SPACING)
+        rows = [bench("dress", LARGE_SPACING, args.duration, args.newton, args.drape_dt, body)]
+    else:
+        rows = [bench(g, args.spacing, args.duration, args.newton, args.drape_dt)
+                for g in args.garment or ["skirt", "dress"]]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    print(f"{'garment':8} {'verts':>6} {'tris':>6} {'avatar':>7} {'sim s':>6} {'wall s':>7} {'wall/sim':>8} "
+          f"{'gap mm':>7} {'inside':>6} {'isect':>6}  collisions / forces / solver / seams (s)")
+    for r in rows:
+        t = r["time_s"]
+        print(f"{r['garment']:8} {r['vertices']:6d} {r['triangles']:6d} {r['avatar_triangles']:7d} "
+              f"{r['simulated_s']:6.1f} {r['wall_s']:7.1f} {r['wall_per_simulated_s']:8.2f} "
+              f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d}  "
+              f"{t['collisions']} / {t['forces_and_jacobians']} / "
+              f"{t['solver_assembly_and_linear_solves']} / {t['seams']}")
+
+
+if __name__ == "__main__":
+    main()
