@@ -29,6 +29,7 @@ BENDING = 1e-6  # N*m
 HEIGHT = 1.0  # m
 INTEGRATOR = "discrete"  # MuJoCo 3.17 integrates flex elasticity implicitly only here
 FRAME = 1 / 60  # s, corner-height samples
+REFERENCE = "efabric implicit, reference"
 REFERENCE_NEWTON = 20  # Newton iterations per step of the dt/10 reference: (nearly) every step converges
 
 
@@ -76,7 +77,8 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max
         ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
         stepper = ImplicitEuler(model, forces, **options)
         start, cpu = time.perf_counter(), time.process_time()
-        end = simulate(stepper, model.state(x0), seconds, dt, frame_dt=FRAME, on_frame=record)
+        frame = FRAME * max(1, round(dt / FRAME))  # frames never shorten the steps
+        end = simulate(stepper, model.state(x0), seconds, dt, frame_dt=frame, on_frame=record)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         extra = {"scheme": scheme, "steps": end.info["step"], "newton_iterations": end.info["newton_total"],
                  "factorizations": end.info["factorizations"], "unconverged_steps": end.info["unconverged"]}
@@ -235,6 +237,7 @@ def main() -> None:
     ap.add_argument("--no-ode", action="store_true", help="skip the efabric ODE (BDF) run")
     ap.add_argument("--no-euler", action="store_true",
                     help="skip the backward Euler run (3 Newton iterations, residual merit) beside BDF2")
+    ap.add_argument("--reference-dt", type=float, help="step of the reference run, s (default dt/10)")
     ap.add_argument("--reference-cpu", type=int,
                     help="run the dt/10 reference at the same time, pinned to this core")
     ap.add_argument("--no-reference", action="store_true", help="skip the dt/10 reference (no errors)")
@@ -257,11 +260,12 @@ def main() -> None:
     before = {"scheme": "euler", "max-newton": 3, "merit": "residual", "refresh": 0.25}
     for n in sizes:
         # the reference is not timed against the others: with --reference-cpu it runs beside them
-        pending = None if args.no_reference else start("implicit", n, args.dt / 10, seconds,
-                                                       args.reference_cpu, **converged)
+        ref_dt = args.dt / 10 if args.reference_dt is None else args.reference_dt
+        pending = None if args.no_reference else start("implicit", n, ref_dt, seconds, args.reference_cpu,
+                                                       **converged)
         runs = {}
         if pending is not None and args.reference_cpu is None:
-            runs["efabric implicit dt/10 (reference)"] = finish(pending, seconds)
+            runs[REFERENCE] = finish(pending, seconds)
             pending = None
         runs["efabric implicit"] = spawn("implicit", n, args.dt, seconds, **ours)
         if args.scheme != "euler" and not args.no_euler:
@@ -273,16 +277,18 @@ def main() -> None:
                                          substeps=args.substeps)
             runs["MuJoCo flex"] = spawn("mujoco", n, args.mujoco_dt, seconds)
         if pending is not None:
-            runs["efabric implicit dt/10 (reference)"] = finish(pending, seconds)
-        reference = runs.get("efabric implicit dt/10 (reference)", {})
+            runs[REFERENCE] = finish(pending, seconds)
+        reference = runs.get(REFERENCE, {})
         ref, ref_path = reference.get("corner_height"), reference.get("corner_heights")
         wall = runs["efabric implicit"].get("wall")
         for name, row in runs.items():
             path = row.pop("corner_heights", None)
             if "corner_height" in row and ref is not None:
                 row["corner_height_error"] = abs(row["corner_height"] - ref)
-                k = min(len(path), len(ref_path))
-                row["corner_rms_error"] = float(np.sqrt(np.mean((np.subtract(path[:k], ref_path[:k])) ** 2)))
+                stride = max(1, round((len(ref_path) - 1) / (len(path) - 1)))  # both span 0 .. 2 s
+                sampled = np.asarray(ref_path[::stride])
+                k = min(len(path), len(sampled))
+                row["corner_rms_error"] = float(np.sqrt(np.mean((np.subtract(path[:k], sampled[:k])) ** 2)))
             if wall and "wall" in row and not name.startswith("efabric"):
                 row["efabric_wall_over_this"] = wall / row["wall"]
                 row["efabric_cpu_over_this"] = runs["efabric implicit"]["cpu"] / row["cpu"]

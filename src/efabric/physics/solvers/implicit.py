@@ -205,8 +205,9 @@ class ImplicitEuler:
             if it == self.max_newton:
                 break
             if solve is None:
-                if r.dfdx is None and r.dfdv is None:
-                    res, r, merit = residual(dv, True)
+                if r.dfdx is None and r.dfdv is None:  # the matrix terms' Jacobians at dv only
+                    v1 = v0 + dv.reshape(shape)
+                    r = sum_forces(self.forces, xb + h * v1, v1, t1, True)
                 solve = self._factor(self._system(r, h, s), h, cons)
                 fresh = True
             d = solve(-res)
