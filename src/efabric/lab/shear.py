@@ -66,14 +66,15 @@ class ShearResult:
         fig, ax = figure_axes((5, 4))
         gf = cv.n_per_m_to_gf_per_cm(1.0)
         if len(self.loop_angle_deg):
-            ax.plot(self.loop_angle_deg, gf * self.loop_force_N_m, "o-", ms=2, label="+8 -> -8 -> +8 deg")
+            ax.plot(self.loop_angle_deg, gf * self.loop_force_N_m, "o-", ms=2,
+                    label="0 -> +8 -> -8 -> +8 deg")
             ax.legend()
         else:
             ax.plot(self.shear_angle_deg, gf * self.shear_force_N_m, "o-", ms=3)
         ax.set_xlabel("shear angle (deg)")
         ax.set_ylabel("shear force (gf/cm)")
-        ax.set_title(f"KES-FB1 shear: G = {self.G_kes_gf_cm_deg:.3f} gf/cm/deg, "
-                     f"2HG = {self.two_hg_gf_cm:.2f}, 2HG5 = {self.two_hg5_gf_cm:.2f} gf/cm")
+        ax.set_title(f"KES-FB1 shear: G = {self.G_kes_gf_cm_deg:.3f} gf/cm/deg\n"
+                     f"2HG = {self.two_hg_gf_cm:.2f}, 2HG5 = {self.two_hg5_gf_cm:.2f} gf/cm", fontsize=10)
         ax.grid(alpha=0.3)
         save_figure(fig, path)
 
