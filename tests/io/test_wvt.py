@@ -89,14 +89,34 @@ def test_eliminated_particles_follow_their_survivors(cloth):
     assert np.array_equal(pos, pos[:, topo.survivor])
 
 
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+def test_particles_that_merge_during_the_run_are_coded_relative_to_survivors(cloth, codec):
+    """Seams close while the run goes on: before frame 10 the eliminated particles are elsewhere."""
+    topo = cloth.topology
+    eliminated = np.flatnonzero(topo.survivor != np.arange(topo.n_vertices))
+    pos = cloth.positions.copy()
+    pos[:10, eliminated] += np.linspace(0.05, 0.0, 10, dtype=np.float32)[:, None, None]
+    anim = type(cloth)(topo, cloth.times, pos, cloth.fields)
+    dec = wvt.decode(wvt.encode(anim, 1e-3, codec=codec))
+    assert dec.header.relative and len(dec.header.coded) == topo.n_vertices
+    assert max_vertex_error(dec.animation.positions, pos) <= 1e-3
+    after = dec.animation.positions[10:]
+    assert max_vertex_error(after[:, eliminated], after[:, topo.survivor[eliminated]]) <= 2e-3
+
+
 def test_topology_times_and_fields_are_lossless(cloth):
     anim = wvt.decode(wvt.encode(cloth, 1e-3)).animation
     assert np.array_equal(anim.times, cloth.times)
     assert np.array_equal(anim.topology.triangles, cloth.topology.triangles)
     assert np.array_equal(anim.topology.uv, cloth.topology.uv)
+    assert np.array_equal(anim.topology.survivor, cloth.topology.survivor)
+    assert np.array_equal(anim.topology.piece, cloth.topology.piece)
     assert anim.topology.piece_names == ("front", "back")
     for name, values in cloth.fields.items():
         assert np.array_equal(anim.fields[name], values)
+    irregular = np.cumsum(np.random.default_rng(1).exponential(0.03, cloth.n_frames)) + 1e5
+    odd = type(cloth)(cloth.topology, irregular, cloth.positions, cloth.fields)
+    assert np.array_equal(wvt.decode(wvt.encode(odd, 1e-3, level=3)).animation.times, irregular)
 
 
 @pytest.mark.parametrize("codec", ["wavelet", "grid"])
@@ -216,9 +236,11 @@ def test_range_coded_bands_round_trip(nx, length, seed, scale):
     p = predictors(tris, len(v2))
     q = np.rint(rng.laplace(scale=max(scale, 1e-9), size=(length, len(v2), 3))).astype(np.int64)
     res = residuals(q.transpose(1, 0, 2), p).transpose(1, 0, 2)
-    assert np.array_equal(decode_band(encode_band(res, p), length, p, True, None), q)
-    assert np.array_equal(decode_band(encode_band(q, p), length, p, False, None), q)
-    floats = decode_band(encode_band(q, p), length, p, False, 0.5)
+    assert np.array_equal(decode_band(encode_band(res, p), length, p, True, False, None), q)
+    assert np.array_equal(decode_band(encode_band(q, p), length, p, False, False, None), q)
+    diff = np.diff(res, axis=0, prepend=0)
+    assert np.array_equal(decode_band(encode_band(diff, p), length, p, True, True, None), q)
+    floats = decode_band(encode_band(q, p), length, p, False, False, 0.5)
     assert np.array_equal(floats, (q * np.float32(0.5)).astype(np.float32).reshape(length, 3 * len(v2)))
     flat = np.flatnonzero(rng.random(length * len(v2)) < 0.3)
     values = rng.integers(-3, 4, size=(len(flat), 3))
@@ -234,7 +256,7 @@ def test_range_coded_bands_round_trip(nx, length, seed, scale):
 def test_range_decoder_survives_random_bytes(blob, length):
     v2, tris = rectangle_mesh(1.0, 1.0, 3, 3)
     p = predictors(tris, len(v2))
-    out = decode_band(blob, length, p, True, None)
+    out = decode_band(blob, length, p, True, True, None)
     assert out is None or out.shape == (length, len(v2), 3)
     got = decode_corrections(blob, length, 5, p)
     assert got is None or len(got[0]) == 5

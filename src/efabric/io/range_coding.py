@@ -251,16 +251,18 @@ def _encode_band(res, order, a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _decode_band(data, length, order, a, b, c, spatial, step, ints, floats):  # pragma: no cover - compiled
-    """Decode residuals and undo the parallelogram prediction (when spatial) frame by frame, into ints
-    (length, n, 3) when it is not empty, else into floats (length, 3 n) scaled by step. Returns False
-    for a damaged stream."""
+def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
+                 floats):  # pragma: no cover - compiled
+    """Decode residuals, undo the temporal difference (when temporal) and the parallelogram prediction
+    (when spatial) frame by frame, into ints (length, n, 3) when it is not empty, else into floats
+    (length, 3 n) scaled by step. Returns False for a damaged stream."""
     n = len(order)
     probs = np.full(_B_SIZE, _HALF, np.int64)
     ds = _decoder(data)
     prev = np.zeros((n + 1, 3), np.int64)
     cur = np.zeros((n + 1, 3), np.int64)
     work = np.zeros((n + 1, 3), np.int64)  # row n stays zero: the "no predictor" vertex
+    last = np.zeros((n, 3), np.int64)  # the previous sample's undifferenced residuals
     keep = ints.size > 0
     for j in range(length):
         for v in order:
@@ -270,6 +272,9 @@ def _decode_band(data, length, order, a, b, c, spatial, step, ints, floats):  # 
                 r = _dec_int(ds, data, probs, _B_ZERO + 3 * ctx + i, _B_SIGN + sctx, _B_MAG + _K * ctx,
                              _B_ESC)
                 cur[v, i] = r
+                if temporal:
+                    r += last[v, i]
+                    last[v, i] = r
                 q = r + work[av, i] + work[bv, i] - work[cv, i] if spatial else r
                 work[v, i] = q
                 if keep:
@@ -287,15 +292,16 @@ def encode_band(res: np.ndarray, pred: Predictors) -> bytes:
     return _encode_band(np.ascontiguousarray(res, np.int64), pred.order, pred.a, pred.b).tobytes()
 
 
-def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool,
+def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool, temporal: bool,
                 step: float | None) -> np.ndarray | None:
-    """Inverse of encode_band plus the prediction: integers (length, n, 3), or with a step the
-    dequantised values (length, 3 n) float32; None when the stream is damaged."""
+    """Inverse of encode_band plus the predictions (the temporal difference, then the parallelogram):
+    integers (length, n, 3), or with a step the dequantised values (length, 3 n) float32; None when the
+    stream is damaged."""
     n = len(pred.order)
     ints = np.empty((0, 0, 0) if step else (length, n, 3), np.int64)
     floats = np.empty((length, 3 * n) if step else (0, 0), np.float32)
     ok = _decode_band(np.frombuffer(data, np.uint8), length, pred.order, pred.a, pred.b, pred.c, spatial,
-                      np.float32(step or 0.0), ints, floats)
+                      temporal, np.float32(step or 0.0), ints, floats)
     if not ok:
         return None
     return floats if step else ints

@@ -70,11 +70,40 @@ def _text(s: str) -> bytes:
     return struct.pack("<H", len(raw)) + raw
 
 
+def pack_names(topo: Topology) -> bytes:
+    """Piece names, then field names with their locations."""
+    parts = [_text(name) for name in topo.piece_names]
+    parts += [_text(name) + bytes([FIELD_LOCATIONS.index(loc)]) for name, loc in topo.fields.items()]
+    return b"".join(parts)
+
+
+def unpack_names(cur: Cursor, n_pieces: int, n_fields: int) -> tuple[tuple[str, ...], dict[str, str]]:
+    """Inverse of pack_names: piece names and field locations."""
+    piece_names = tuple(cur.text("piece name") for _ in range(n_pieces))
+    fields: dict[str, str] = {}
+    for _ in range(n_fields):
+        name = cur.text("field name")
+        (loc,) = cur.unpack("B", "field location")
+        if loc >= len(FIELD_LOCATIONS):
+            raise cur.fail(f"field {name!r} has unknown location code {loc}")
+        fields[name] = FIELD_LOCATIONS[loc]
+    if len(fields) != n_fields:
+        raise cur.fail("two fields have the same name")
+    return piece_names, fields
+
+
+def checked_topology(cur: Cursor, tris: np.ndarray, piece: np.ndarray, uv: np.ndarray, survivor: np.ndarray,
+                     names: tuple[tuple[str, ...], dict[str, str]]) -> Topology:
+    """A Topology from unpacked arrays; an inconsistency is a FormatError naming the file."""
+    try:
+        return Topology(tris, piece, uv, survivor, *names)
+    except ValueError as err:
+        raise cur.fail(f"inconsistent topology: {err}") from err
+
+
 def pack_topology(topo: Topology) -> bytes:
     """Piece names, field names and locations, triangles, piece per vertex, survivors, UVs."""
-    parts = [_text(name) for name in topo.piece_names]
-    for name, loc in topo.fields.items():
-        parts.append(_text(name) + bytes([FIELD_LOCATIONS.index(loc)]))
+    parts = [pack_names(topo)]
     parts.append(np.ascontiguousarray(topo.triangles, dtype="<u4").tobytes())
     parts.append(np.ascontiguousarray(topo.piece, dtype="<u4").tobytes())
     parts.append(np.ascontiguousarray(topo.survivor, dtype="<u4").tobytes())
@@ -84,24 +113,12 @@ def pack_topology(topo: Topology) -> bytes:
 
 def unpack_topology(cur: Cursor, n: int, m: int, n_pieces: int, n_fields: int) -> Topology:
     """Inverse of pack_topology; every inconsistency is a FormatError naming the file."""
-    piece_names = tuple(cur.text("piece name") for _ in range(n_pieces))
-    fields: dict[str, str] = {}
-    for _ in range(n_fields):
-        name = cur.text("field name")
-        (loc,) = cur.unpack("B", "field location")
-        if loc >= len(FIELD_LOCATIONS):
-            raise cur.fail(f"field {name!r} has unknown location code {loc}")
-        fields[name] = FIELD_LOCATIONS[loc]
+    names = unpack_names(cur, n_pieces, n_fields)
     tris = cur.array("<u4", (m, 3), "triangles").astype(np.int64)
     piece = cur.array("<u4", (n,), "piece of each vertex").astype(np.int64)
     survivor = cur.array("<u4", (n,), "survivor map").astype(np.int64)
     uv = cur.array("<f4", (n, 2), "uv")
-    if len(fields) != n_fields:
-        raise cur.fail("two fields have the same name")
-    try:
-        return Topology(tris, piece, uv, survivor, piece_names, fields)
-    except ValueError as err:
-        raise cur.fail(f"inconsistent topology: {err}") from err
+    return checked_topology(cur, tris, piece, uv, survivor, names)
 
 
 def _record_dtype(topo: Topology) -> np.dtype:

@@ -31,7 +31,7 @@ from efabric.io.mesh_prediction import Predictors, predictors, reconstruct, resi
 from efabric.io.outputs import atomic_file
 from efabric.io.range_coding import decode_band, decode_corrections, encode_band, encode_corrections
 from efabric.io.temporal_prediction import depth_for, forward, inverse, level_frames
-from efabric.io.trj import Cursor, pack_topology, unpack_topology
+from efabric.io.trj import Cursor, checked_topology, pack_names, unpack_names, unpack_topology
 
 MAGIC = b"\x89EFWVT\r\n"
 VERSION = 3  # 2 added the grid codec, 3 the range coder; versions 1 and 2 decode unchanged
@@ -44,6 +44,7 @@ _HEAD, _BAND, _RESIDUAL, _FIELDS, _LEVEL = b"HEAD", b"BAND", b"RESD", b"FLDS", b
 _RANGE_CODED = (_BAND, _LEVEL, _RESIDUAL)  # from version 3 stored as they are, without zstd
 _MAX_HEAD = 1 << 30
 _SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
+_DEAD_ZONE = 0.6  # coefficients below 0.6 steps quantise to zero (rounding would be 0.5)
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,7 @@ class WvtHeader:
     ends: np.ndarray  # (n_coded, 2, 3) int64: first and last positions on the trend grid
     trend_step: float  # m
     n_chunks: int
+    relative: bool = False  # every vertex coded, eliminated particles as offsets from their survivors
     pred: Predictors | None = field(default=None, repr=False, compare=False)  # computed once
 
     @property
@@ -185,21 +187,25 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
     return levels, -(-n_frames // (1 << levels)) * (1 << levels)
 
 
-def _code_band(q: np.ndarray, pred: Predictors) -> bytes:
-    """Band (length, n_coded, 3) ints -> a flags byte (1: parallelogram residuals over the mesh, 0: the
-    values themselves) + the range-coded values, whichever of the two is smaller."""
+def _code_band(q: np.ndarray, pred: Predictors, temporal: bool = False) -> bytes:
+    """Band (length, n_coded, 3) ints -> a flags byte + the range-coded values, the smallest of the
+    layouts tried. Flag bit 0: parallelogram residuals over the mesh instead of the values; bit 1: then
+    differences from the previous sample (tried only when `temporal`, for the approximation band)."""
     spatial = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2)
-    return min(b"\1" + encode_band(spatial, pred), b"\0" + encode_band(q, pred), key=len)
+    layouts = [(0, q), (1, spatial)]
+    if temporal:
+        layouts += [(flags + 2, np.diff(r, axis=0, prepend=0)) for flags, r in layouts]
+    return min((bytes([flags]) + encode_band(r, pred) for flags, r in layouts), key=len)
 
 
 def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float | None) -> np.ndarray:
     """Inverse of _code_band: integers (length, n_coded, 3), or with a step the dequantised
     coefficients (length, 3 n_coded) float32."""
     (flags,) = cur.unpack("B", "band flags")
-    if flags > 1:
+    if flags > 3:
         raise cur.fail(f"unknown band flags {flags}")
-    out = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred, bool(flags),
-                      step)
+    out = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred,
+                      bool(flags & 1), bool(flags & 2), step)
     if out is None:
         raise cur.fail("coefficients are damaged")
     return out
@@ -294,13 +300,35 @@ def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray
     for j, d in enumerate(coeffs[1:], 1):
         rows = header.n_frames if j == header.levels else 2 * len(d)  # the zero padding is never needed
         signal = _idwt_rows(signal, d, *_synthesis_taps(header.wavelet, 2 * len(d)), rows)
-    return header.frames(signal)
+    return _absolute(header, header.frames(signal))
 
 
 def _grid_frames(header: WvtHeader, levels: list[np.ndarray | None]) -> np.ndarray:
     """Grid codec: integer level residuals -> frames (F, n_coded, 3) float32."""
     q = inverse(levels, header.n_frames, header.levels, (len(header.coded), 3))
-    return (q * header.band_steps[0]).astype(np.float32)
+    return _absolute(header, (q * header.band_steps[0]).astype(np.float32))
+
+
+def _eliminated(header: WvtHeader) -> np.ndarray:
+    return np.flatnonzero(header.topology.survivor != np.arange(header.topology.n_vertices))
+
+
+def _relative(header: WvtHeader, x: np.ndarray) -> np.ndarray:
+    """What the codecs transform: in relative mode eliminated particles become offsets from survivors."""
+    if not header.relative:
+        return x
+    e = _eliminated(header)
+    out = x.copy()
+    out[:, e] -= x[:, header.topology.survivor[e]]
+    return out
+
+
+def _absolute(header: WvtHeader, frames: np.ndarray) -> np.ndarray:
+    """Inverse of _relative, in place."""
+    if header.relative:
+        e = _eliminated(header)
+        frames[:, e] += frames[:, header.topology.survivor[e]]
+    return frames
 
 
 def _apply_residual(frames: np.ndarray, flat: np.ndarray, values: np.ndarray, grid: float) -> None:
@@ -332,26 +360,45 @@ def _head_raw(h: WvtHeader) -> bytes:
         topo.n_vertices, topo.n_triangles, len(topo.piece_names), len(topo.fields), h.n_frames,
         len(h.coded), h.levels, len(name), name.ljust(16, b"\0"), h.tolerance, h.max_error, h.rms_error,
         h.padded_frames)
-    coded_all = len(h.coded) == topo.n_vertices
-    parts = [fixed, pack_topology(topo), np.asarray(h.times, "<f8").tobytes(), bytes([0 if coded_all else 1]),
+    flag = 2 if h.relative else 0 if len(h.coded) == topo.n_vertices else 1
+    times = np.diff(np.asarray(h.times, "<f8").view(np.int64), 2, prepend=[0, 0])  # bit patterns, exact
+    parts = [fixed, _pack_topology(topo), _pack_ints(times), bytes([flag]),
              np.asarray(h.band_steps, "<f8").tobytes()]
     if not h.grid:
-        ends = residuals(h.ends, h.predictors()).transpose(1, 2, 0)
-        parts += [struct.pack("<d", h.trend_step), _pack_ints(ends)]
+        ends = _code_band(h.ends.transpose(1, 0, 2), h.predictors())
+        parts += [struct.pack("<dI", h.trend_step, len(ends)), ends]
     return b"".join(parts)
+
+
+def _pack_topology(topo: Topology) -> bytes:
+    """Version 3 topology: names, triangle indices as differences from the previous index, pieces,
+    survivor offsets, UV byte planes (u then v); zstd finds the regularities."""
+    return b"".join([pack_names(topo), _pack_ints(np.diff(topo.triangles.reshape(-1), prepend=0)),
+                     _pack_ints(topo.piece), _pack_ints(topo.survivor - np.arange(topo.n_vertices)),
+                     _shuffled_floats(np.ascontiguousarray(topo.uv.T))])
+
+
+def _unpack_topology(cur: Cursor, n: int, m: int, n_pieces: int, n_fields: int) -> Topology:
+    names = unpack_names(cur, n_pieces, n_fields)
+    tris = np.cumsum(_unpack_ints(cur, 3 * m, "triangles")).reshape(m, 3)
+    piece = _unpack_ints(cur, n, "piece of each vertex")
+    survivor = _unpack_ints(cur, n, "survivor map") + np.arange(n)
+    uv = _unshuffled_floats(cur, 2 * n, "uv").reshape(2, n).T.copy()
+    return checked_topology(cur, tris, piece, uv, survivor, names)
 
 
 def _fields_raw(anim: Animation) -> bytes:
     return b"".join(_shuffled_floats(anim.fields[name]) for name in anim.topology.fields)
 
 
-def _coded_vertices(anim: Animation) -> np.ndarray:
-    """Survivors only when every eliminated particle really sits on its survivor; else every vertex."""
+def _coded_vertices(anim: Animation) -> tuple[np.ndarray, bool]:
+    """Survivors only when every eliminated particle really sits on its survivor; else every vertex, and
+    whether eliminated particles are coded relative to their survivors (they merge during the run)."""
     survivor = anim.topology.survivor
     roots = np.flatnonzero(survivor == np.arange(anim.n_vertices))
     if len(roots) < anim.n_vertices and np.array_equal(anim.positions, anim.positions[:, survivor]):
-        return roots
-    return np.arange(anim.n_vertices)
+        return roots, False
+    return np.arange(anim.n_vertices), len(roots) < anim.n_vertices
 
 
 def encode(anim: Animation, tolerance: float = 1e-3, *, codec: str = "auto", wavelet: str = "sym8",
@@ -366,10 +413,11 @@ def encode(anim: Animation, tolerance: float = 1e-3, *, codec: str = "auto", wav
         raise ValueError(f"unknown discrete wavelet {wavelet!r}")
     if codec not in ("auto", "wavelet", GRID):
         raise ValueError(f"codec must be auto, wavelet or grid, got {codec!r}")
-    coded = _coded_vertices(anim)
+    coded, relative = _coded_vertices(anim)
     x = anim.positions[:, coded]
     header = WvtHeader(anim.topology, np.asarray(anim.times, np.float64), coded, wavelet, 0, anim.n_frames,
-                       np.ones(1), tolerance, 0.0, 0.0, np.zeros((len(coded), 2, 3), np.int64), 1.0, 0)
+                       np.ones(1), tolerance, 0.0, 0.0, np.zeros((len(coded), 2, 3), np.int64), 1.0, 0,
+                       relative)
     header = replace(header, pred=header.predictors())
     streams = []
     if codec != GRID:
@@ -396,12 +444,13 @@ def _encode_wavelet(anim: Animation, header: WvtHeader, x: np.ndarray, max_level
     f, tolerance = anim.n_frames, header.tolerance
     levels, padded = _levels_for(f, header.wavelet, max_levels)
     trend_step = tolerance / 4
-    ends = (np.rint(x[[0, -1]].astype(np.float64) / trend_step).astype(np.int64).transpose(1, 0, 2) if f
+    target = _relative(header, x)
+    ends = (np.rint(target[[0, -1]].astype(np.float64) / trend_step).astype(np.int64).transpose(1, 0, 2) if f
             else header.ends)
     header = replace(header, levels=levels, padded_frames=padded, band_steps=np.ones(levels + 1), ends=ends,
                      trend_step=trend_step)
     signal = np.zeros((padded, len(header.coded), 3), np.float32)
-    signal[:f] = x - header.frames(signal.reshape(padded, -1))  # frames(zeros) = the trend alone
+    signal[:f] = target - header.frames(signal.reshape(padded, -1))  # frames(zeros) = the trend alone
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         coeffs = (pywt.wavedec(signal, header.wavelet, mode="periodization", level=levels, axis=0)
@@ -421,10 +470,10 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
                       step: float, *, level: int, margin: float = 1e-3) -> bytes:
     """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance."""
     steps = np.full(header.levels + 1, step)
-    bands = [np.rint(c / step).astype(np.int64) for c in coeffs]
+    bands = [(np.sign(c) * np.floor(np.abs(c) / step + (1.0 - _DEAD_ZONE))).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
     approx = _synthesise(header, _dequantise(bands, steps))
-    chunks = [_chunk(_BAND, j, _code_band(q, header.pred), level) for j, q in enumerate(bands)]
+    chunks = [_chunk(_BAND, j, _code_band(q, header.pred, j == 0), level) for j, q in enumerate(bands)]
     chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin),
                                                        header.pred), level))
     return _stream(anim, header, chunks, level)
@@ -467,11 +516,11 @@ def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: 
 
     def candidate(scale: float, depth: int, lvl: int, margin: float = 1e-3) -> bytes:
         grid = 2.0 * tolerance * (1.0 - margin) * scale / math.sqrt(3.0)
-        q = np.rint(x.astype(np.float64) / grid).astype(np.int64)
+        q = np.rint(_relative(header, x).astype(np.float64) / grid).astype(np.int64)
         h = replace(header, wavelet=GRID, levels=depth, padded_frames=f, band_steps=np.full(depth + 1, grid),
                     trend_step=grid)
         chunks = [_chunk(_LEVEL, j, _code_band(r, h.pred), lvl) for j, r in enumerate(forward(q, depth))]
-        approx = (q * grid).astype(np.float32)  # what _grid_frames decodes
+        approx = _absolute(h, (q * grid).astype(np.float32))  # what _grid_frames decodes
         chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, tolerance * (1.0 - margin), h.pred),
                              lvl))
         return _stream(anim, h, chunks, lvl)
@@ -546,10 +595,17 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int, major: int) 
     wanted = n_frames if grid else -(-n_frames // (1 << levels)) * (1 << levels) if n_frames else 0
     if levels > 30 or padded != wanted:
         raise cur.fail("inconsistent frame count, padding and decomposition depth")
-    topo = unpack_topology(cur, n, m, n_pieces, n_fields)
-    times = cur.array("<f8", (n_frames,), "times")
-    (survivors_only,) = cur.unpack("B", "coded-vertex flag")
-    coded = np.flatnonzero(topo.survivor == np.arange(n)) if survivors_only else np.arange(n)
+    if major >= 3:
+        topo = _unpack_topology(cur, n, m, n_pieces, n_fields)
+        bits = np.cumsum(np.cumsum(_unpack_ints(cur, n_frames, "times")))
+        times = bits.astype("<i8").view("<f8")
+    else:
+        topo = unpack_topology(cur, n, m, n_pieces, n_fields)
+        times = cur.array("<f8", (n_frames,), "times")
+    (flag,) = cur.unpack("B", "coded-vertex flag")
+    if flag > (2 if major >= 3 else 1):
+        raise cur.fail(f"unknown coded-vertex flag {flag}")
+    coded = np.flatnonzero(topo.survivor == np.arange(n)) if flag == 1 else np.arange(n)
     if len(coded) != n_coded:
         raise cur.fail("coded vertex count does not match the survivor map")
     steps = cur.array("<f8", (levels + 1,), "band steps")
@@ -562,10 +618,14 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int, major: int) 
     if n_chunks != needed:
         raise cur.fail(f"stream declares {n_chunks} chunks; {levels} levels need {needed}")
     header = WvtHeader(topo, times, coded, wavelet, levels, padded, steps, tolerance, max_error, rms_error,
-                       np.zeros((n_coded, 2, 3), np.int64), trend_step, n_chunks)
+                       np.zeros((n_coded, 2, 3), np.int64), trend_step, n_chunks, flag == 2)
     pred = header.predictors()
     if grid:
         return replace(header, pred=pred)
+    if major >= 3:
+        (size,) = cur.unpack("I", "trend ends size")
+        ends_cur = Cursor(cur.take(size, "trend ends"), path, "HEAD chunk trend ends")
+        return replace(header, ends=_decode_coded_band(ends_cur, 2, pred, None).transpose(1, 0, 2), pred=pred)
     res = _unpack_ints(cur, n_coded * 6, "trend ends").reshape(2, 3, n_coded).transpose(2, 0, 1)
     return replace(header, ends=reconstruct(res, pred), pred=pred)
 
