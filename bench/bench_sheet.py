@@ -237,6 +237,8 @@ def main() -> None:
     ap.add_argument("--no-ode", action="store_true", help="skip the efabric ODE (BDF) run")
     ap.add_argument("--no-euler", action="store_true",
                     help="skip the backward Euler run (3 Newton iterations, residual merit) beside BDF2")
+    ap.add_argument("--extra-dt", type=lambda t: [float(v) for v in t.split(",")], default=[],
+                    help="more efabric runs at these steps, s (comma separated), against the same reference")
     ap.add_argument("--reference-dt", type=float, help="step of the reference run, s (default dt/10)")
     ap.add_argument("--reference-cpu", type=int,
                     help="run the dt/10 reference at the same time, pinned to this core")
@@ -268,6 +270,8 @@ def main() -> None:
             runs[REFERENCE] = finish(pending, seconds)
             pending = None
         runs["efabric implicit"] = spawn("implicit", n, args.dt, seconds, **ours)
+        for extra in args.extra_dt:
+            runs[f"efabric implicit, dt = {extra:.4g} s"] = spawn("implicit", n, extra, seconds, **ours)
         if args.scheme != "euler" and not args.no_euler:
             runs["efabric implicit, backward Euler"] = spawn("implicit", n, args.dt, seconds, **before)
         if n <= 25 and not args.no_ode:
