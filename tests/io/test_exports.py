@@ -10,6 +10,7 @@ import struct
 import subprocess
 from pathlib import Path
 
+import meshopt
 import numpy as np
 import pytest
 
@@ -37,6 +38,16 @@ def _glb_parts(raw: bytes) -> tuple[dict, bytes]:
     return doc, raw[28 + jlen : 28 + jlen + blen]
 
 
+def _view_bytes(view: dict, binary: bytes) -> np.ndarray:
+    """A buffer view's bytes; a meshopt-compressed view decoded by meshoptimizer's own decoder."""
+    ext = view.get("extensions", {}).get("EXT_meshopt_compression")
+    if ext is None:
+        return np.frombuffer(binary, "u1", count=view["byteLength"], offset=view["byteOffset"])
+    packed = binary[ext["byteOffset"] : ext["byteOffset"] + ext["byteLength"]]
+    rows = meshopt.decode_gltf_buffer(packed, ext["count"], ext["byteStride"], ext["mode"])
+    return np.ascontiguousarray(rows).view("u1").reshape(-1)[: view["byteLength"]]
+
+
 def _accessor(doc: dict, binary: bytes, k: int) -> np.ndarray:
     acc = doc["accessors"][k]
     view = doc["bufferViews"][acc["bufferView"]]
@@ -44,14 +55,33 @@ def _accessor(doc: dict, binary: bytes, k: int) -> np.ndarray:
     width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc["type"]]
     item = np.dtype(dtype).itemsize
     stride = view.get("byteStride", width * item)
-    data = np.frombuffer(binary, "u1", count=view["byteLength"], offset=view["byteOffset"])
+    data = _view_bytes(view, binary)
     rows = np.lib.stride_tricks.as_strided(data, (acc["count"], width * item), (stride, 1))
     return np.ascontiguousarray(rows).view(dtype).reshape(acc["count"], width)
 
 
-def test_glb_morph_targets_reproduce_every_frame(tmp_path, cloth):
-    write_glb(tmp_path / "a.glb", cloth)
-    doc, binary = _glb_parts((tmp_path / "a.glb").read_bytes())
+def test_meshopt_compression_is_used_where_it_helps_and_changes_no_value(cloth):
+    doc, binary = glb_document(cloth, list(range(cloth.n_frames)))
+    plain, raw = glb_document(cloth, list(range(cloth.n_frames)), compress=False)
+    assert "EXT_meshopt_compression" in doc["extensionsRequired"] and len(binary) < 0.8 * len(raw)
+    assert any("extensions" in view for view in doc["bufferViews"])
+    indices = {p["indices"] for p in doc["meshes"][0]["primitives"]}
+    for k in range(len(doc["accessors"])):
+        got, want = _accessor(doc, binary, k), _accessor(plain, raw, k)
+        if k in indices:  # meshopt's index codec may rotate a triangle's corners, keeping its winding
+            got, want = _rotated_first_lowest(got), _rotated_first_lowest(want)
+        assert np.array_equal(got, want)
+
+
+def _rotated_first_lowest(indices: np.ndarray) -> np.ndarray:
+    tris = indices.reshape(-1, 3)
+    shift = np.argmin(tris, axis=1)
+    return tris[np.arange(len(tris))[:, None], (shift[:, None] + np.arange(3)) % 3]
+
+
+@pytest.mark.parametrize("compress", [True, False])
+def test_glb_morph_targets_reproduce_every_frame(tmp_path, cloth, compress):
+    doc, binary = glb_document(cloth, list(range(cloth.n_frames)), compress=compress)
     node = doc["nodes"][0]
     scale, shift = np.array(node["scale"]), np.array(node["translation"])
     prim = doc["meshes"][0]["primitives"][0]
@@ -68,9 +98,9 @@ def test_glb_morph_targets_reproduce_every_frame(tmp_path, cloth):
     weights = _accessor(doc, binary, sampler["output"]).reshape(cloth.n_frames, -1)
     assert np.array_equal(np.argmax(weights[1:], axis=1), np.arange(cloth.n_frames - 1))
     assert weights[0].sum() == 0 and np.all(weights.sum(axis=1)[1:] == 255)
-    indices = np.concatenate([_accessor(doc, binary, p["indices"]).reshape(-1, 3)
+    indices = np.concatenate([_rotated_first_lowest(_accessor(doc, binary, p["indices"]))
                               for p in doc["meshes"][0]["primitives"]])
-    assert sorted(map(tuple, indices)) == sorted(map(tuple, cloth.triangles))
+    assert sorted(map(tuple, indices)) == sorted(map(tuple, _rotated_first_lowest(cloth.triangles)))
 
 
 def _validate(path: Path) -> dict:

@@ -104,6 +104,9 @@ def export(
                                      help="Export only this frame (negative counts from the end); "
                                           "3ds defaults to the last frame."),
     every: int = typer.Option(1, "--every", min=1, help="Keep every N-th frame of an animated export."),
+    meshopt: bool = typer.Option(True, "--meshopt/--no-meshopt",
+                                 help="glb: meshopt-compress the buffers where that is smaller "
+                                      "(EXT_meshopt_compression)."),
     as_json: bool = JSON_OPT,
 ) -> None:
     """Export a simulated garment for the web and 3D tools: animated glTF/VRML/Inventor, OBJ, 3DS."""
@@ -124,7 +127,7 @@ def export(
     except IndexError as err:
         raise ConfigError(str(err), item="--frame") from err
     if fmt == "glb":
-        write_glb(out, anim, frames)
+        write_glb(out, anim, frames, compress=meshopt)
     elif fmt == "wrl":
         write_wrl(out, anim, frames)
     elif fmt == "iv":

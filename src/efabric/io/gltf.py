@@ -4,7 +4,9 @@ Positions and morph deltas are int16 on a grid of step q (KHR_mesh_quantization)
 and translation (the bounding-box centre) turn them back into metres. Frame k is morph target k - 1,
 driven by one-hot weights (unsigned normalised bytes) sampled at the frame times with LINEAR
 interpolation. UVs are the material-frame coordinates in metres, so a texture tile spans 1 m.
-meshopt compression is not applied: no maintained Python encoder exists (docs/formats.md, Exports).
+Where it makes a buffer view smaller, the view is meshopt-compressed (EXT_meshopt_compression, with
+meshoptimizer's codecs through the `meshopt` package) and the uncompressed buffer becomes a fallback
+buffer with no data.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import json
 import struct
 from pathlib import Path
 
+import meshopt
 import numpy as np
 
 from efabric.io.animation import Animation
@@ -21,6 +24,7 @@ from efabric.io.text_mesh import piece_colour
 
 _FLOAT, _UBYTE, _SHORT, _USHORT, _UINT = 5126, 5121, 5122, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_MESHOPT = "EXT_meshopt_compression"
 
 
 class _Bin:
@@ -66,8 +70,9 @@ def _padded_short3(q: np.ndarray) -> np.ndarray:
     return out
 
 
-def glb_document(anim: Animation, frames: list[int]) -> tuple[dict, bytes]:
-    """The glTF JSON and binary chunk for the given frames (one frame: a static mesh)."""
+def glb_document(anim: Animation, frames: list[int], *, compress: bool = True) -> tuple[dict, bytes]:
+    """The glTF JSON and binary chunk for the given frames (one frame: a static mesh); with compress,
+    meshopt-compressed where that is smaller."""
     pos = anim.positions[frames].astype(np.float64)
     lo, hi = pos.reshape(-1, 3).min(axis=0), pos.reshape(-1, 3).max(axis=0)
     centre = 0.5 * (lo + hi)
@@ -117,7 +122,55 @@ def glb_document(anim: Animation, frames: list[int]) -> tuple[dict, bytes]:
     doc["buffers"] = [{"byteLength": len(b.data)}]
     doc["bufferViews"] = b.views
     doc["accessors"] = b.accessors
-    return doc, bytes(b.data)
+    return _meshopt_compressed(doc, bytes(b.data)) if compress else (doc, bytes(b.data))
+
+
+def _meshopt_compressed(doc: dict, data: bytes) -> tuple[dict, bytes]:
+    """Each buffer view whose meshopt encoding is smaller moves into the binary chunk compressed; the
+    views then point into a fallback buffer (no data) of the uncompressed layout. Unchanged if nothing
+    gets smaller."""
+    element = {}
+    for acc in doc["accessors"]:
+        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc["type"]]
+        size = {_FLOAT: 4, _UINT: 4, _SHORT: 2, _USHORT: 2, _UBYTE: 1}[acc["componentType"]]
+        element[acc["bufferView"]] = width * size
+    out = bytearray()
+    views = []
+    for k, view in enumerate(doc["bufferViews"]):
+        raw = data[view["byteOffset"]: view["byteOffset"] + view["byteLength"]]
+        out += bytes(-len(out) % 4)
+        mode, stride = _meshopt_mode(view, element[k])
+        packed = b""
+        if mode is not None and view["byteLength"] % stride == 0:
+            rows = np.frombuffer(raw, np.uint8).reshape(-1, stride)
+            items = rows if mode == "ATTRIBUTES" else rows.view(f"<u{stride}")[:, 0]  # indices
+            packed = meshopt.encode_gltf_buffer(items, mode)
+        if packed and len(packed) < len(raw):
+            ext = {"buffer": 0, "byteOffset": len(out), "byteLength": len(packed), "byteStride": stride,
+                   "count": len(raw) // stride, "mode": mode}
+            views.append({**view, "buffer": 1, "extensions": {_MESHOPT: ext}})
+            out += packed
+        else:
+            views.append({**view, "byteOffset": len(out)})
+            out += raw
+    out += bytes(-len(out) % 4)
+    if len(out) >= len(data):
+        return doc, data
+    used = [*doc["extensionsUsed"], _MESHOPT]
+    doc = {**doc, "extensionsUsed": used, "extensionsRequired": [*doc["extensionsRequired"], _MESHOPT],
+           "bufferViews": views,
+           "buffers": [{"byteLength": len(out)},
+                       {"byteLength": len(data), "extensions": {_MESHOPT: {"fallback": True}}}]}
+    return doc, bytes(out)
+
+
+def _meshopt_mode(view: dict, element: int) -> tuple[str | None, int]:
+    """meshopt mode and element stride of a view: triangle indices, or vertex and animation data in rows
+    of a multiple of 4 bytes (one-byte weights go four to a row)."""
+    if view.get("target") == _ELEMENT_ARRAY_BUFFER:
+        return "TRIANGLES", element
+    stride = view.get("byteStride", element)
+    return ("ATTRIBUTES", stride) if stride % 4 == 0 else ("ATTRIBUTES", 4) if stride == 1 else (None, stride)
 
 
 def glb_bytes(doc: dict, binary: bytes) -> bytes:
@@ -129,8 +182,9 @@ def glb_bytes(doc: dict, binary: bytes) -> bytes:
             + struct.pack("<I4s", len(binary), b"BIN\0") + binary)
 
 
-def write_glb(path: str | Path, anim: Animation, frames: list[int] | None = None) -> None:
-    """Write a .glb of the chosen frames (default: all, animated)."""
+def write_glb(path: str | Path, anim: Animation, frames: list[int] | None = None, *,
+              compress: bool = True) -> None:
+    """Write a .glb of the chosen frames (default: all, animated), meshopt-compressed where it helps."""
     chosen = anim.frame_list(frames)
     with atomic_file(path) as fh:
-        fh.write(glb_bytes(*glb_document(anim, chosen)))
+        fh.write(glb_bytes(*glb_document(anim, chosen, compress=compress)))
