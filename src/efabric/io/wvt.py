@@ -187,15 +187,33 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
     return levels, -(-n_frames // (1 << levels)) * (1 << levels)
 
 
-def _code_band(q: np.ndarray, pred: Predictors, temporal: bool = False) -> bytes:
+def _code_band(q: np.ndarray, pred: Predictors, layouts: tuple[int, ...] = (0, 1)) -> bytes:
     """Band (length, n_coded, 3) ints -> a flags byte + the range-coded values, the smallest of the
-    layouts tried. Flag bit 0: parallelogram residuals over the mesh instead of the values; bit 1: then
-    differences from the previous sample (tried only when `temporal`, for the approximation band)."""
-    spatial = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2)
-    layouts = [(0, q), (1, spatial)]
-    if temporal:
-        layouts += [(flags + 2, np.diff(r, axis=0, prepend=0)) for flags, r in layouts]
-    return min((bytes([flags]) + encode_band(r, pred) for flags, r in layouts), key=len)
+    layouts (flag values) tried. Flag bit 0: parallelogram residuals over the mesh instead of the values;
+    bit 1: then differences from the previous sample (worth trying on the approximation band)."""
+    coded = []
+    for flags in layouts:
+        r = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2) if flags & 1 else q
+        r = np.diff(r, axis=0, prepend=0) if flags & 2 else r
+        coded.append(bytes([flags]) + encode_band(r, pred))
+    return min(coded, key=len)
+
+
+def _downhill(size_at, factors: tuple[float, ...], start: float) -> float:
+    """The factor with the smallest size_at(factor), walking from start towards smaller sizes (the size
+    is unimodal in the quantiser step in practice); each factor is tried at most once."""
+    sizes: dict[int, int] = {}
+
+    def at(i: int) -> int:
+        if i not in sizes:
+            sizes[i] = size_at(factors[i])
+        return sizes[i]
+
+    i = factors.index(start)
+    for direction in (1, -1):
+        while 0 <= i + direction < len(factors) and at(i + direction) < at(i):
+            i += direction
+    return factors[i]
 
 
 def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float | None) -> np.ndarray:
@@ -455,11 +473,12 @@ def _encode_wavelet(anim: Animation, header: WvtHeader, x: np.ndarray, max_level
         warnings.simplefilter("ignore")
         coeffs = (pywt.wavedec(signal, header.wavelet, mode="periodization", level=levels, axis=0)
                   if levels else [signal])
-    sizes = {k: len(_encode_with_step(anim, header, coeffs, x, tolerance * k, level=3))
-             for k in _SEARCH_FACTORS}
-    best = tolerance * min(sizes, key=sizes.get)
+    _, layouts = _encode_with_step(anim, header, coeffs, x, tolerance, level=3)  # each band's layout
+    best = tolerance * _downhill(
+        lambda k: len(_encode_with_step(anim, header, coeffs, x, tolerance * k, level=3, layouts=layouts)[0]),
+        _SEARCH_FACTORS, 1.0)
     for margin in (1e-3, 1e-2, 1e-1):  # tighten the residual layer until the real decoder meets the bound
-        data = _encode_with_step(anim, header, coeffs, x, best, level=level, margin=margin)
+        data, _ = _encode_with_step(anim, header, coeffs, x, best, level=level, margin=margin)
         data = _verified(anim, data, level)
         if data is not None:
             return data
@@ -467,16 +486,20 @@ def _encode_wavelet(anim: Animation, header: WvtHeader, x: np.ndarray, max_level
 
 
 def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarray], x: np.ndarray,
-                      step: float, *, level: int, margin: float = 1e-3) -> bytes:
-    """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance."""
+                      step: float, *, level: int, margin: float = 1e-3,
+                      layouts: list[tuple[int, ...]] | None = None) -> tuple[bytes, list[tuple[int, ...]]]:
+    """The whole stream for one quantiser step: bands, then the residual that enforces the tolerance;
+    and the layout each band chose (from `layouts`, default all: temporal ones for the approximation)."""
     steps = np.full(header.levels + 1, step)
     bands = [(np.sign(c) * np.floor(np.abs(c) / step + (1.0 - _DEAD_ZONE))).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
     approx = _synthesise(header, _dequantise(bands, steps))
-    chunks = [_chunk(_BAND, j, _code_band(q, header.pred, j == 0), level) for j, q in enumerate(bands)]
+    layouts = layouts or [(0, 1, 2, 3)] + [(0, 1)] * header.levels
+    coded = [_code_band(q, header.pred, tried) for q, tried in zip(bands, layouts, strict=True)]
+    chunks = [_chunk(_BAND, j, raw, level) for j, raw in enumerate(coded)]
     chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin),
                                                        header.pred), level))
-    return _stream(anim, header, chunks, level)
+    return _stream(anim, header, chunks, level), [(raw[0],) for raw in coded]
 
 
 def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float, pred: Predictors) -> bytes:
@@ -526,7 +549,7 @@ def _encode_grid(anim: Animation, header: WvtHeader, x: np.ndarray, max_levels: 
         return _stream(anim, h, chunks, lvl)
 
     depth = min(depths, key=lambda d: len(candidate(1.0, d, trial)))
-    scale = min(_GRID_SCALES, key=lambda k: len(candidate(k, depth, trial)))
+    scale = _downhill(lambda k: len(candidate(k, depth, trial)), _GRID_SCALES, 1.0)
     for margin in (1e-3, 1e-2, 1e-1):
         data = _verified(anim, candidate(scale, depth, level, margin), level)
         if data is not None:
