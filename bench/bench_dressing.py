@@ -4,7 +4,8 @@ Per garment: vertices, triangles, avatar triangles, simulated and wall seconds, 
 simulated second, the largest seam gap, cloth vertices inside the body, intersecting cloth
 triangle pairs, and where the time went: collisions (body and self, begin and end of step),
 forces with their Jacobians, the solver's own work (assembly, factorisations, linear solves:
-the step's time less forces and collisions) and seams (merging, rebuilding the model).
+the step's time less forces and collisions) and seams (merging, rebuilding the model). The
+process's CPU time is printed beside the wall time, as the machine may be shared.
 
 Run: .venv/bin/python bench/bench_dressing.py [--garment skirt --garment dress] [--spacing 0.06]
      [--duration 18] [--json]
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+import time
 from pathlib import Path
 
 from efabric.avatar.parametric import default_avatar, female, generate_body
@@ -29,15 +31,19 @@ LARGE_BODY_SPACING = 0.0152  # the parametric female at about 20,000 triangles (
 
 
 def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: float | None,
-          avatar=None) -> dict:
+          avatar=None, dt: float | None = None, solver: str = "direct") -> dict:
     scene = demo_scene(garment, duration)
+    scene.simulation.linear_solver = solver
     scene.garment.spacing = spacing
+    scene.simulation.time_step = dt or scene.simulation.time_step
     scene.simulation.newton_iterations = newton
     scene.simulation.drape_time_step = drape_dt
     pattern, seams, meshes = prepare_garment(garment, spacing=spacing)
     avatar = avatar or default_avatar("female")
+    cpu = time.process_time()
     with tempfile.TemporaryDirectory() as out:
         s = run_dressing(PreparedGarment(pattern, seams, meshes), avatar, scene, Path(out), label=garment)
+    cpu = time.process_time() - cpu
     split = s["time_split_s"]
     forces, collisions = split.get("forces", 0.0), split.get("collisions", 0.0)
     return {
@@ -49,6 +55,7 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
         "simulated_s": round(s["simulated_seconds"], 3),
         "wall_s": s["wall_seconds"],
         "wall_per_simulated_s": round(s["wall_seconds"] / s["simulated_seconds"], 3),
+        "cpu_s": round(cpu, 2),  # the process's CPU time: less inflated than wall time on a shared machine
         "steps": s["steps"],
         "newton_iterations": s["newton_iterations"],
         "largest_seam_gap_m": s["largest_seam_gap_m"],
@@ -69,25 +76,29 @@ def main() -> None:
     ap.add_argument("--spacing", type=float, default=0.06, help="pattern spacing, m")
     ap.add_argument("--duration", type=float, default=18.0, help="simulated seconds")
     ap.add_argument("--newton", type=int, default=1, help="Newton iterations per step at most")
+    ap.add_argument("--dt", type=float, default=None, help="time step while seams close, s (scene default)")
     ap.add_argument("--drape-dt", type=float, default=1 / 30, help="time step once the seams are closed, s")
+    ap.add_argument("--solver", choices=["direct", "cg"], default="direct", help="linear solver")
     ap.add_argument("--large", action="store_true", help="the ~10k-vertex dress on a ~20k-triangle avatar")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    settings = dict(duration=args.duration, newton=args.newton, drape_dt=args.drape_dt, dt=args.dt,
+                    solver=args.solver)
     if args.large:
         body = generate_body(female(), spacing=LARGE_BODY_SPACING)
-        rows = [bench("dress", LARGE_SPACING, args.duration, args.newton, args.drape_dt, body)]
+        rows = [bench("dress", LARGE_SPACING, avatar=body, **settings)]
     else:
-        rows = [bench(g, args.spacing, args.duration, args.newton, args.drape_dt)
-                for g in args.garment or ["skirt", "dress"]]
+        rows = [bench(g, args.spacing, **settings) for g in args.garment or ["skirt", "dress"]]
     if args.json:
         print(json.dumps(rows, indent=2))
         return
     print(f"{'garment':8} {'verts':>6} {'tris':>6} {'avatar':>7} {'sim s':>6} {'wall s':>7} {'wall/sim':>8} "
-          f"{'gap mm':>7} {'inside':>6} {'isect':>6}  collisions / forces / solver / seams (s)")
+          f"{'cpu s':>6} {'gap mm':>7} {'inside':>6} {'isect':>6}  collisions / forces / solver / seams (s)")
     for r in rows:
         t = r["time_s"]
         print(f"{r['garment']:8} {r['vertices']:6d} {r['triangles']:6d} {r['avatar_triangles']:7d} "
               f"{r['simulated_s']:6.1f} {r['wall_s']:7.1f} {r['wall_per_simulated_s']:8.2f} "
+              f"{r['cpu_s']:6.1f} "
               f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d}  "
               f"{t['collisions']} / {t['forces_and_jacobians']} / "
               f"{t['solver_assembly_and_linear_solves']} / {t['seams']}")

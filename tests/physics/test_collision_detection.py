@@ -7,7 +7,11 @@ import trimesh
 from numba import njit
 
 from efabric.physics.collision.body_kernels import nearest_surface, swept_contact
-from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
+from efabric.physics.collision.checks import (
+    count_inside,
+    count_intersecting_triangle_pairs,
+    intersecting_triangle_pairs,
+)
 from efabric.physics.collision.geometry import closest_on_triangle, mesh_normals
 from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.grid import rectangle_mesh
@@ -150,7 +154,11 @@ def test_intersecting_triangle_pairs():
     m = 2 * len(tris)
     i, j = np.triu_indices(m, 1)
     brute = _intersecting(i, j, both, np.concatenate([tris, tris + len(p2)]))
-    assert pairs == brute
+    assert pairs == brute.sum()
+    # the pairs themselves: each joins a triangle of the flat sheet with one of the crossing sheet
+    found = intersecting_triangle_pairs(both, np.concatenate([tris, tris + len(p2)]))
+    assert np.array_equal(np.sort(found[:, 0]), np.sort(i[brute]))
+    assert np.all((found[:, 0] < len(tris)) & (found[:, 1] >= len(tris)))
 
 
 def test_coplanar_times_find_every_front_to_back_crossing():

@@ -123,15 +123,18 @@ class Dresser:
         # precision: RMS velocity residual (m/s) at which Newton stops; a step that has not reached
         # it after max_newton iterations is accepted as an inexact Newton step (strict=False)
         handlers = []
+        self.layers = None
         if s.collision.self_collision:
             layers = SelfCollider(model, s.collision.thickness)
             if len(run.pairs):
                 layers.ignore(np.unique(run.pairs))
             forces.append(layers)  # repulsion as a force; impulses and CCD as a handler
             handlers.append(layers)
+            self.layers = layers
         timed = [_Timed(f, run.timings, "forces") for f in forces]
         self.solver = ImplicitEuler(model, timed, newton_tol=s.simulation.precision,
-                                    max_newton=s.simulation.newton_iterations, strict=False)
+                                    max_newton=s.simulation.newton_iterations, strict=False,
+                                    linear_solver=s.simulation.linear_solver)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
                             s.collision.friction, fixed=model.fixed, gravity=g)
         if len(run.pairs):
@@ -139,8 +142,9 @@ class Dresser:
         if len(run.belt) and self.draping:
             body.mark_sticky(run.belt)  # belts stick once the seams are closed, not while joining
         self.body = body
-        # the body last: it has the final word
-        self.collision = _Timed(CollisionSet([*handlers, body]), run.timings, "collisions")
+        # the body last on positions; self-collision checks the whole step again after its push-out
+        self.collision = _Timed(CollisionSet([*handlers, body], recheck=self.layers), run.timings,
+                                "collisions")
 
     def _start_draping(self) -> None:
         """End of the seam-joining phase: gravity on, belt points may stick to the body."""
@@ -171,7 +175,7 @@ class Dresser:
             if run.steps % MERGE_EVERY == 0 or not self._joining():
                 close |= self._sewn(gaps)
             if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
-                self._merge(close)
+                self._merge(close, dt)
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
 
     def _sewn(self, gaps: np.ndarray) -> np.ndarray:
@@ -187,21 +191,30 @@ class Dresser:
             return np.zeros(len(gaps), dtype=bool)
         return gaps < self.scene.seams.sew_distance
 
-    def _merge(self, mask: np.ndarray) -> None:
+    def _merge(self, mask: np.ndarray, dt: float) -> None:
         run = self.run
         previous = self.body
         res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
-        run.survivor = res.survivor[run.survivor]
-        run.model = res.model
+        # where each merged particle was: its lowest-numbered original's position
+        first = np.full(res.model.n_vertices, len(res.survivor), dtype=np.int64)
+        np.minimum.at(first, res.survivor, np.arange(len(res.survivor)))
+        before = run.state.x[first]
         # a survivor at the midpoint of partners on either side of a curved body can be inside it
         x = res.x
         joined = np.unique(res.survivor[run.pairs[mask]])
         x[joined] = previous.project_out(x[joined])[0]
-        run.state = State(x, res.v, run.state.t, run.state.info)
+        run.survivor = res.survivor[run.survivor]
+        run.model = res.model
         run.pairs = res.remaining_pairs
         run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
         run.merges += 1
+        run.state = State(x, res.v, run.state.t, run.state.info)
         self._build()
+        if self.layers is not None:
+            # the merge moves are checked like a step's motion, so they push cloth aside instead of
+            # through it; the velocities stay the merged ones
+            x, _ = self.layers.end_step(before, x, (x - before) / dt, dt)
+            run.state = State(x, res.v, run.state.t, run.state.info)
         self.body.renumber_stuck(previous, res.survivor)
 
     def simulate(

@@ -20,6 +20,9 @@ class SimulationSettings(_Section):
     time_step: float = Field(1 / 60, gt=0, description="solver step (the implicit solver's dt), s")
     precision: float = Field(1e-3, gt=0, lt=1, description="Newton stops at this RMS velocity residual, m/s")
     newton_iterations: int = Field(4, ge=1, description="Newton iterations per step at most (1: linearised)")
+    linear_solver: Literal["direct", "cg"] = Field(
+        "direct", description="Newton systems by SuperLU or block-Jacobi preconditioned CG"
+    )
     drape_time_step: float | None = Field(
         None, gt=0, description="solver step once every seam is closed (default: time_step), s"
     )

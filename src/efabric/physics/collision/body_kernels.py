@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_on_triangle, earliest_contact, pseudo_normal
+from efabric.physics.collision.geometry import (
+    closest_on_triangle,
+    distance_to_weighted,
+    earliest_contact,
+    pseudo_normal,
+)
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -30,10 +35,10 @@ def nearest_surface(points, active, V, tris, face_n, edge_n, vert_n, lo, hi, cel
             k = buf[j]
             a, b, c = V[tris[k, 0]], V[tris[k, 1]], V[tris[k, 2]]
             wa, wb, wc = closest_on_triangle(p, a, b, c)
-            q = wa * a + wb * b + wc * c
-            d = np.sqrt(((p - q) ** 2).sum())
+            d = distance_to_weighted(p, a, b, c, wa, wb, wc)
             if d < best:
                 best = d
+                q = wa * a + wb * b + wc * c
                 pn = pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n)
                 side = 1.0 if (p - q) @ pn >= 0.0 else -1.0
                 tri[i] = k

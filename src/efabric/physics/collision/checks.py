@@ -77,7 +77,8 @@ def count_inside(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.n
 
 @njit(cache=True)
 def _intersecting(first, second, x, tris):
-    hits = 0
+    """Mask over the candidate pairs (i < j, no shared vertex) whose triangles cross."""
+    hit = np.zeros(first.shape[0], dtype=np.bool_)
     for p in range(first.shape[0]):
         i, j = first[p], second[p]
         if i >= j:
@@ -90,20 +91,24 @@ def _intersecting(first, second, x, tris):
                     shared = True
         if shared:
             continue
-        crossed = False
         for s, t in ((ti, tj), (tj, ti)):
             for e in range(3):
                 if segment_hits_triangle(x[s[e]], x[s[(e + 1) % 3]], x[t[0]], x[t[1]], x[t[2]]):
-                    crossed = True
-        if crossed:
-            hits += 1
-    return hits
+                    hit[p] = True
+    return hit
 
 
-def count_intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> int:
-    """Pairs of triangles sharing no vertex whose surfaces cross (an edge of one pierces the other)."""
+def intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Pairs (k, 2) of triangles sharing no vertex whose surfaces cross (an edge of one pierces the
+    other), each once with the lower index first."""
     x = np.ascontiguousarray(x, dtype=float)
     tris = np.ascontiguousarray(triangles, dtype=np.int64)
     lo, hi = triangle_boxes(x, tris)
     first, second = SpatialHash(lo, hi).pairs(lo, hi)
-    return int(_intersecting(first, second, x, tris))
+    hit = _intersecting(first, second, x, tris)
+    return np.column_stack([first[hit], second[hit]])
+
+
+def count_intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> int:
+    """Number of intersecting_triangle_pairs."""
+    return len(intersecting_triangle_pairs(x, triangles))

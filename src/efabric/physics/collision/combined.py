@@ -9,10 +9,14 @@ from efabric.physics.constraints import VertexConstraints
 
 
 class CollisionSet:
-    """Runs handlers in order: all begin_steps, then each end_step on the previous one's result."""
+    """Runs handlers in order: all begin_steps, then each end_step on the previous one's result.
 
-    def __init__(self, handlers: list[CollisionHandler]):
+    `recheck`: a handler whose end_step runs once more at the end, over the whole step's motion,
+    e.g. self-collision after the body's push-out, which can move a layer through another."""
+
+    def __init__(self, handlers: list[CollisionHandler], recheck: CollisionHandler | None = None):
         self.handlers = list(handlers)
+        self.recheck = recheck
 
     def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
         for h in self.handlers:
@@ -22,4 +26,6 @@ class CollisionSet:
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
         for h in self.handlers:
             x_end, v_end = h.end_step(x_start, x_end, v_end, dt)
+        if self.recheck is not None:
+            x_end, v_end = self.recheck.end_step(x_start, x_end, v_end, dt)
         return x_end, v_end

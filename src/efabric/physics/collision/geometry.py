@@ -11,27 +11,25 @@ def closest_on_triangle(p, a, b, c):
     """Barycentric weights (wa, wb, wc) of the point of triangle abc closest to p.
 
     Voronoi-region walk of Ericson, Real-Time Collision Detection (2005) 5.1.5; weights that
-    are exactly zero mark the edge or vertex region (used to pick the pseudo-normal).
+    are exactly zero mark the edge or vertex region (used to pick the pseudo-normal). Written
+    in scalars: small temporary arrays would cost a heap allocation each in Numba.
     """
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = ab @ ap
-    d2 = ac @ ap
+    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    acx, acy, acz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    d1 = abx * (p[0] - a[0]) + aby * (p[1] - a[1]) + abz * (p[2] - a[2])
+    d2 = acx * (p[0] - a[0]) + acy * (p[1] - a[1]) + acz * (p[2] - a[2])
     if d1 <= 0.0 and d2 <= 0.0:
         return 1.0, 0.0, 0.0
-    bp = p - b
-    d3 = ab @ bp
-    d4 = ac @ bp
+    d3 = abx * (p[0] - b[0]) + aby * (p[1] - b[1]) + abz * (p[2] - b[2])
+    d4 = acx * (p[0] - b[0]) + acy * (p[1] - b[1]) + acz * (p[2] - b[2])
     if d3 >= 0.0 and d4 <= d3:
         return 0.0, 1.0, 0.0
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         t = d1 / (d1 - d3)
         return 1.0 - t, t, 0.0
-    cp = p - c
-    d5 = ab @ cp
-    d6 = ac @ cp
+    d5 = abx * (p[0] - c[0]) + aby * (p[1] - c[1]) + abz * (p[2] - c[2])
+    d6 = acx * (p[0] - c[0]) + acy * (p[1] - c[1]) + acz * (p[2] - c[2])
     if d6 >= 0.0 and d5 <= d6:
         return 0.0, 0.0, 1.0
     vb = d5 * d2 - d1 * d6
@@ -44,6 +42,15 @@ def closest_on_triangle(p, a, b, c):
         return 0.0, 1.0 - t, t
     s = 1.0 / (va + vb + vc)
     return 1.0 - (vb + vc) * s, vb * s, vc * s
+
+
+@njit(cache=True)
+def distance_to_weighted(p, a, b, c, wa, wb, wc):
+    """|p - (wa a + wb b + wc c)|, in scalars."""
+    dx = p[0] - (wa * a[0] + wb * b[0] + wc * c[0])
+    dy = p[1] - (wa * a[1] + wb * b[1] + wc * c[1])
+    dz = p[2] - (wa * a[2] + wb * b[2] + wc * c[2])
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True)

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_on_triangle, coplanar_times, earliest_contact
+from efabric.physics.collision.geometry import (
+    closest_on_triangle,
+    coplanar_times,
+    distance_to_weighted,
+    earliest_contact,
+)
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -26,10 +31,10 @@ def vf_proximity(x, tris, lo, hi, cell, start, items, radius):
                 continue
             a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
             wa, wb, wc = closest_on_triangle(p, a, b, c)
-            q = wa * a + wb * b + wc * c
-            d = np.sqrt(((p - q) ** 2).sum())
+            d = distance_to_weighted(p, a, b, c, wa, wb, wc)
             if d >= radius:
                 continue
+            q = wa * a + wb * b + wc * c
             fn = np.cross(b - a, c - a)
             fn = fn / np.sqrt((fn * fn).sum())
             n = (p - q) / d if d > 1e-12 else fn

@@ -18,15 +18,15 @@ def _bucket(ix: int, iy: int, iz: int, size: int) -> int:
 @njit(cache=True)
 def _box_buckets(lo, hi, cell, size, out):
     """Buckets of the cells a box overlaps, into `out` (grown if needed); returns (out, count)."""
-    a = np.floor(lo / cell).astype(np.int64)
-    b = np.floor(hi / cell).astype(np.int64)
-    need = (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1)
+    ax, ay, az = int(np.floor(lo[0] / cell)), int(np.floor(lo[1] / cell)), int(np.floor(lo[2] / cell))
+    bx, by, bz = int(np.floor(hi[0] / cell)), int(np.floor(hi[1] / cell)), int(np.floor(hi[2] / cell))
+    need = (bx - ax + 1) * (by - ay + 1) * (bz - az + 1)
     if need > out.shape[0]:
         out = np.empty(need, dtype=np.int64)
     m = 0
-    for ix in range(a[0], b[0] + 1):
-        for iy in range(a[1], b[1] + 1):
-            for iz in range(a[2], b[2] + 1):
+    for ix in range(ax, bx + 1):
+        for iy in range(ay, by + 1):
+            for iz in range(az, bz + 1):
                 out[m] = _bucket(ix, iy, iz, size)
                 m += 1
     return out, m
@@ -56,12 +56,13 @@ def _build(lo, hi, cell, size):
 def query_box(qlo, qhi, lo, hi, cell, start, items, stamp, mark, out):
     """Write into `out` the boxes overlapping [qlo, qhi]; returns their count (stamp: scratch)."""
     size = start.shape[0] - 1
-    a = np.floor(qlo / cell).astype(np.int64)
-    b = np.floor(qhi / cell).astype(np.int64)
+    # cell ranges in scalars (small temporary arrays cost a heap allocation each in Numba)
+    ax, ay, az = int(np.floor(qlo[0] / cell)), int(np.floor(qlo[1] / cell)), int(np.floor(qlo[2] / cell))
+    bx, by, bz = int(np.floor(qhi[0] / cell)), int(np.floor(qhi[1] / cell)), int(np.floor(qhi[2] / cell))
     found = 0
-    for ix in range(a[0], b[0] + 1):
-        for iy in range(a[1], b[1] + 1):
-            for iz in range(a[2], b[2] + 1):
+    for ix in range(ax, bx + 1):
+        for iy in range(ay, by + 1):
+            for iz in range(az, bz + 1):
                 h = _bucket(ix, iy, iz, size)
                 for j in range(start[h], start[h + 1]):
                     k = items[j]
