@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from efabric.physics.collision.body_kernels import nearest_surface, swept_contact
+from efabric.physics.collision.checks import inside_mask
 from efabric.physics.collision.geometry import edge_index, mesh_normals
 from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
@@ -153,10 +154,14 @@ class BodyCollider:
         return dist, normal
 
     def project_out(self, points: np.ndarray, radius: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
-        """Points inside the body or closer than the thickness (within `radius` m of the surface)
-        moved along the outward normal to the thickness; returns (points, moved mask)."""
+        """Points inside the body (to `radius` m deep) or closer to it than the thickness moved
+        along the outward normal to the thickness; returns (points, moved mask). Inside is told by
+        the crossing parity, so only those points pay for the wide nearest-surface search."""
         p = np.array(points, dtype=float)
-        dist, normal = self.signed_distance(p, radius)
+        dist, normal = self.signed_distance(p, CONTACT_BAND * self.thickness)
+        deep = np.flatnonzero(inside_mask(p, self.vertices, self.tris) & ~np.isfinite(dist))
+        if len(deep):
+            dist[deep], normal[deep] = self.signed_distance(p[deep], radius)
         moved = np.isfinite(dist) & (dist < self.thickness)
         p[moved] += (self.thickness - dist[moved])[:, None] * normal[moved]
         return p, moved

@@ -61,18 +61,25 @@ def _crossing_parity(points, V, tris, cell):
 _TILT = np.linalg.qr(np.random.default_rng(12345).normal(size=(3, 3)))[0]
 
 
-def count_inside(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray) -> int:
-    """How many points lie inside the closed body (ray-crossing parity, the winding number of a
+def inside_mask(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray) -> np.ndarray:
+    """Which points lie inside the closed body (ray-crossing parity, the winding number of a
     closed mesh); points outside its bounding box are outside."""
     p = np.ascontiguousarray(points, dtype=float)
+    inside = np.zeros(len(p), dtype=bool)
     lo, hi = body_vertices.min(axis=0), body_vertices.max(axis=0)
     box = np.all((p >= lo) & (p <= hi), axis=1)
     if not box.any():
-        return 0
+        return inside
     v = np.ascontiguousarray(body_vertices @ _TILT, dtype=float)
     tris = np.ascontiguousarray(body_faces, dtype=np.int64)
     edge = np.linalg.norm(v[tris[:, 1]] - v[tris[:, 0]], axis=1).mean()
-    return int(_crossing_parity(np.ascontiguousarray(p[box] @ _TILT), v, tris, 2.0 * edge).sum())
+    inside[box] = _crossing_parity(np.ascontiguousarray(p[box] @ _TILT), v, tris, 2.0 * edge)
+    return inside
+
+
+def count_inside(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.ndarray) -> int:
+    """How many points lie inside the closed body (`inside_mask`)."""
+    return int(inside_mask(points, body_vertices, body_faces).sum())
 
 
 @njit(cache=True)
