@@ -242,7 +242,7 @@ def shear_buckling_cmd(
 
 @lab_app.command("fit")
 def fit_cmd(
-    measured: str = typer.Option("", "--measured", help="Fabric TOML whose [measured.fast]/[measured.kes] "
+    measured: str = typer.Option("", "--measured", help="Fabric TOML whose measured.fast / measured.kes "
                                  "tables hold the values to reproduce (fast: c_*, EB5, E100_*; kes: B_*, G, "
                                  "EMT_*, 2HG or 2HG5)."),
     curve: list[str] = typer.Option([], "--curve", help="Measured curve CSV (docs/formats.md, 'Measured "
@@ -329,13 +329,16 @@ def cusick_cmd(
     diameter: float = typer.Option(0.30, "--diameter", help="Specimen diameter, m (0.24, 0.30 or 0.36)."),
     h: float = typer.Option(0.015, "--mesh-size", help="Mesh edge length, m."),
     seed: int = typer.Option(0, help="Seed of the symmetry-breaking perturbation."),
+    collisions: bool = typer.Option(True, "--collisions/--no-collisions",
+                                    help="Collide with the support pedestal and between folds."),
     plot: str = typer.Option("", "--plot", help="Write the top-view PNG here."),
     as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
 ) -> None:
     """Cusick drape test (BS 5058 / ISO 9073-9): drape coefficient, nodes, top view."""
     from efabric.lab.cusick import cusick_test
 
-    result = cusick_test(_material(material), specimen_diameter=diameter, h=h, seed=seed)
+    result = cusick_test(_material(material), specimen_diameter=diameter, h=h, seed=seed,
+                         collisions=collisions)
     _finish(result, plot, as_json)
 
 

@@ -6,7 +6,13 @@ the material whose stretch stiffness is lowered to `relax_stretch` N/m (so that 
 in few, cheap steps; shear and bending are the fabric's); the static solver then polishes the
 drape to equilibrium with the real material. DC = (A_s - A_d)/(A_D - A_d) x 100 from the
 union of the projected triangles (rasterised), nodes = lobes of the projected rim radius r(phi)
-(physics-validation.md section 3.4). No collisions: the fabric is assumed not to touch the pedestal or itself.
+(physics-validation.md section 3.4). During the relaxation the fabric collides with the support
+pedestal (a closed mesh cylinder of the disc's radius whose top lies one contact thickness below
+the specimen, BodyCollider) and with itself (SelfCollider: repulsion force and CCD impulses);
+in the static polish the vertices touching the pedestal slide on its surface (held along its
+normal) and the self-repulsion acts on the pairs found at the relaxed state. The result records
+how many vertices end up inside the pedestal and how many triangle pairs cross, and falls back to
+the relaxed state where the polish made either worse.
 """
 
 from __future__ import annotations
@@ -23,6 +29,10 @@ from efabric.lab.conversions import STANDARD_GRAVITY
 from efabric.lab.figures import save_figure
 from efabric.lab.rig import equilibrium, figure_axes, fixed_constraints, lift
 from efabric.lab.specimens import disc_mesh
+from efabric.physics.collision.body import CONTACT_BAND, BodyCollider
+from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
+from efabric.physics.collision.combined import CollisionSet
+from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.bending import BendingForce
 from efabric.physics.forces.loads import Gravity, MassDamping
@@ -33,6 +43,31 @@ from efabric.physics.solvers.implicit import ImplicitEuler, simulate
 
 DISC_DIAMETER = 0.18  # m
 SPECIMEN_DIAMETERS = (0.24, 0.30, 0.36)  # m, Cusick's three sizes; 30 cm is the standard
+PEDESTAL_HEIGHT = 0.30  # m, below the disc: longer than any hanging fold
+MIN_CONTACT_THICKNESS = 1e-3  # m, the collision distance for fabrics thinner than this
+
+
+def pedestal_mesh(radius: float, top: float, height: float = PEDESTAL_HEIGHT, segments: int = 128
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Closed cylinder (vertices (2s+2, 3), outward triangles) of the radius, from z = top down by height.
+
+    The polygon's vertices lie on the circle, so its sides are at most r (1 - cos(pi/s)) inside it.
+    """
+    t = 2 * np.pi * np.arange(segments) / segments
+    ring = np.column_stack([radius * np.cos(t), radius * np.sin(t)])
+    v = np.concatenate([np.column_stack([ring, np.full(segments, top)]),
+                        np.column_stack([ring, np.full(segments, top - height)]),
+                        [[0.0, 0.0, top], [0.0, 0.0, top - height]]])
+    i = np.arange(segments)
+    j = (i + 1) % segments
+    ct, cb = 2 * segments, 2 * segments + 1
+    faces = np.concatenate([
+        np.column_stack([np.full(segments, ct), i, j]),  # top, normal +z
+        np.column_stack([np.full(segments, cb), segments + j, segments + i]),  # bottom, normal -z
+        np.column_stack([i, segments + i, segments + j]),  # side, outward
+        np.column_stack([i, segments + j, j]),
+    ])
+    return v, faces
 
 
 @njit(cache=True)
@@ -94,6 +129,9 @@ class CusickResult:
     disc_diameter_m: float
     static_converged: bool
     vertices: int
+    inside_pedestal: int  # vertices of the final shape inside the pedestal
+    crossing_pairs: int  # pairs of triangles of the final shape that cross each other
+    polished: bool  # the static polish was kept (else the relaxed state is measured)
     positions: np.ndarray = field(repr=False)
     triangles: np.ndarray = field(repr=False)
     rim_radius: np.ndarray = field(repr=False)
@@ -101,7 +139,9 @@ class CusickResult:
     def figures(self) -> dict:
         return {"drape_coefficient": self.drape_coefficient, "nodes": self.nodes,
                 "specimen_diameter_m": self.specimen_diameter_m, "disc_diameter_m": self.disc_diameter_m,
-                "static_converged": self.static_converged, "vertices": self.vertices}
+                "static_converged": self.static_converged, "vertices": self.vertices,
+                "inside_pedestal": self.inside_pedestal, "crossing_pairs": self.crossing_pairs,
+                "polished": self.polished}
 
     def plot(self, path: str) -> None:
         """Top view: the shadow, the support disc and the flat specimen outline."""
@@ -125,8 +165,12 @@ class CusickResult:
 
 def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,
                 h: float = 0.015, seed: int = 0, perturbation: float = 1e-3, relax_time: float = 1.5,
-                dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0) -> CusickResult:
-    """Drape a disc specimen (mesh size h, m) on the support disc and measure DC and nodes."""
+                dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0,
+                collisions: bool = True) -> CusickResult:
+    """Drape a disc specimen (mesh size h, m) on the support disc and measure DC and nodes.
+
+    collisions=False drapes without the pedestal and self-collision (the earlier model, to compare).
+    """
     R, rd = 0.5 * specimen_diameter, 0.5 * disc_diameter
     p2, tris = disc_mesh(R, rd, h)
     r = np.hypot(p2[:, 0], p2[:, 1])
@@ -144,22 +188,51 @@ def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_dia
                MassDamping(relax, damping)]
     cons = VertexConstraints.free(relax.n_vertices)
     cons.fix(held)
+    thickness = max(material.thickness, MIN_CONTACT_THICKNESS)
+    pedestal = pedestal_mesh(rd, -thickness)
+    collision = None
+    if collisions:
+        fixed = np.zeros(relax.n_vertices, dtype=bool)
+        fixed[held] = True
+        body = BodyCollider(*pedestal, thickness=thickness, friction=material.friction, fixed=fixed,
+                            gravity=(0.0, 0.0, -STANDARD_GRAVITY))
+        layers = SelfCollider(relax, thickness=thickness)
+        layers.ignore(held)
+        dynamic.append(layers)
+        collision = CollisionSet([layers, body])  # the body collider runs last
     state = simulate(ImplicitEuler(relax, dynamic, max_newton=20), State(x0, np.zeros_like(x0)),
-                     relax_time, dt, constraints=cons)
+                     relax_time, dt, constraints=cons, collision=collision)
     model = build_cloth_model(p2, tris, material)
     weight = STANDARD_GRAVITY * model.mass.sum()
+    terms = [MembraneForce(model), BendingForce(model)]
+    polish = fixed_constraints(model.n_vertices, held)
+    if collisions:  # contacts of the relaxed drape: held on the pedestal's surface, layers kept apart
+        dist, normal = body.signed_distance(state.x, radius=2.0 * thickness)
+        touch = np.flatnonzero((dist < CONTACT_BAND * thickness) & free)
+        polish.slide(touch, normal[touch])
+        layers.begin_step(state.x, state.v, dt, polish)
+        terms.append(layers)
     try:
-        x = equilibrium(model, [MembraneForce(model), BendingForce(model)], state.x,
-                        fixed_constraints(model.n_vertices, held), loads=[gravity], force_scale=weight,
+        x = equilibrium(model, terms, state.x, polish, loads=[gravity], force_scale=weight,
                         what="Cusick drape", max_iter=150)
         converged = True
     except SolverDivergence:
         x, converged = state.x, False
     if not np.all(np.isfinite(x)):
         raise SolverDivergence("Cusick drape: non-finite positions")
+
+    def faults(pos: np.ndarray) -> tuple[int, int]:
+        return count_inside(pos, *pedestal), count_intersecting_triangle_pairs(pos, model.triangles)
+
+    polished = converged
+    inside, crossing = faults(x)
+    if collisions and converged:
+        relaxed = faults(state.x)
+        if inside > relaxed[0] or crossing > relaxed[1]:
+            x, polished, (inside, crossing) = state.x, False, relaxed
     a_s = shadow_area(x, model.triangles, R * 1.02)
     a_d, a_big = np.pi * rd**2, np.pi * R**2
     dc = 100.0 * (a_s - a_d) / (a_big - a_d)
     nodes, rr = count_nodes(x, rim)
     return CusickResult(float(dc), nodes, specimen_diameter, disc_diameter, converged, model.n_vertices,
-                        x, model.triangles, rr)
+                        inside, crossing, polished, x, model.triangles, rr)
