@@ -2,9 +2,11 @@
 with the KG error, and decode speed at 10,000 vertices. Prints a table, or JSON with --json.
 
 Sequences are cloth animations made here by a small position-based-dynamics simulator (a cape in
-gusting wind pinned to a moving bar; a sheet settling over a sphere, like a dressing run), plus a
-sheet draping under gravity with efabric's implicit solver when the mechanics core is in the tree.
-Usage: python bench/bench_wvt.py [--json] [--quick]
+gusting wind pinned to a moving bar; a sheet settling over a sphere, like a dressing run), a sheet
+draping under gravity with efabric's implicit solver when the mechanics core is in the tree, and any
+.trj given with --trj (the dressing demo's skirt and dress: `efabric demo --garment skirt -o DIR
+--duration 18`). Those also get a rate-distortion table and their .glb sizes with and without meshopt.
+Usage: python bench/bench_wvt.py [--json] [--quick] [--trj A.trj B.trj ...]
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from efabric.io.animation import (
     raw_float32_bytes,
     rms_vertex_error,
 )
+from efabric.io.gltf import glb_bytes, glb_document
 from efabric.io.trj import TrajectoryWriter, read_trj
 from efabric.physics.grid import rectangle_mesh
 
@@ -214,6 +217,14 @@ def rate_distortion(name: str, anim: Animation) -> list[dict]:
     return rows
 
 
+def glb_sizes(name: str, anim: Animation) -> dict:
+    frames = list(range(anim.n_frames))
+    plain = len(glb_bytes(*glb_document(anim, frames, compress=False)))
+    packed = len(glb_bytes(*glb_document(anim, frames)))
+    return {"sequence": name, "plain_bytes": plain, "meshopt_bytes": packed,
+            "meshopt_fraction": packed / plain}
+
+
 def decode_speed(anim: Animation, repeats: int = 3) -> dict:
     data = wvt.encode(anim, 1e-3, level=9)
     best = min(_timed(lambda: wvt.decode(data)) for _ in range(repeats))
@@ -245,10 +256,12 @@ def main() -> None:
     for path in args.trj:
         seqs[Path(path).name] = read_trj(path)
     table = [measure(k, a) for k, a in seqs.items()]
-    rd = rate_distortion("cape-wind 40x40", seqs["cape-wind 40x40"])
+    demos = [Path(path).name for path in args.trj]
+    rd = [row for name in ["cape-wind 40x40", *demos] for row in rate_distortion(name, seqs[name])]
+    glb = [glb_sizes(name, seqs[name]) for name in demos]
     big = upsample(seqs["cape-wind 40x40"], 40, 100)
     speed = decode_speed(big)
-    result = {"at_1mm": table, "rate_distortion": rd, "decode_speed_10k": speed}
+    result = {"at_1mm": table, "rate_distortion": rd, "glb": glb, "decode_speed_10k": speed}
     if args.json:
         print(json.dumps(result, indent=1))
         return
@@ -260,12 +273,17 @@ def main() -> None:
                    ("max mm", "max_error_mm", ".3f"), ("rms mm", "rms_error_mm", ".3f"),
                    ("KG %", "kg_error_pct", ".3f"), ("bpvf", "bpvf", ".2f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                    ("enc s", "encode_s", ".1f")])
-    print("\nRate-distortion, cape-wind (wvt vs B1 at the same maximum error)")
-    _table(rd, [("tol mm", "tolerance_mm", ".1f"), ("codec", "codec", ""), ("bpvf", "bpvf", ".2f"),
+    print("\nRate-distortion (wvt vs B1 at the same maximum error)")
+    _table(rd, [("sequence", "sequence", ""), ("tol mm", "tolerance_mm", ".1f"), ("codec", "codec", ""),
+                ("bpvf", "bpvf", ".2f"),
                 ("ratio", "ratio_vs_raw", ".1f"),
                 ("max mm", "max_error_mm", ".3f"), ("rms mm", "rms_error_mm", ".3f"),
                 ("KG %", "kg_error_pct", ".3f"), ("B1 bpvf", "b1_bpvf", ".2f"),
                 ("B1 KG %", "b1_kg_error_pct", ".3f")])
+    if glb:
+        print("\n.glb of every frame (morph targets, KHR_mesh_quantization)")
+        _table(glb, [("sequence", "sequence", ""), ("plain bytes", "plain_bytes", "d"),
+                     ("meshopt bytes", "meshopt_bytes", "d"), ("meshopt / plain", "meshopt_fraction", ".3f")])
     print(f"\nDecode ({speed['codec']} codec): {speed['vertices']} vertices x {speed['frames']} frames in "
           f"{speed['decode_s'] * 1e3:.1f} ms = {speed['frames_per_s']:.0f} frames/s")
 

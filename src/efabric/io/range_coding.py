@@ -3,9 +3,10 @@
 The coder is a carry-propagating binary range coder in the style of LZMA's: 32-bit range, 11-bit
 probabilities adapted by 1/32 of the error after every decision. A signed integer is binarised as a
 zero flag, a sign, up to K unary magnitude decisions and an Exp-Golomb escape. Band fields
-(frames, vertices, 3) are coded frame by frame in the mesh-prediction order (efabric.io.mesh_prediction),
-each value in a context chosen from the magnitudes already decoded around it: the same vertex one
-sample earlier, its two predictor vertices and its previous coordinate. The decoder undoes the
+(frames, vertices, 3) are coded frame by frame in the mesh-prediction order (efabric.io.mesh_prediction):
+one decision says whether a vertex's three values are all zero, then each value is coded in a context
+chosen from the magnitudes already decoded around it: the same vertex one sample earlier, its two
+predictor vertices and its previous coordinate. The decoder undoes the
 parallelogram prediction in the same pass. Residual-layer corrections are coded as one miss flag per
 (frame, vertex) with the misses of the vertex one frame earlier and of its predictors as context.
 """
@@ -21,8 +22,10 @@ _K = 14  # unary magnitude decisions before the Exp-Golomb escape
 _ESC = 40  # escape-prefix contexts; a longer prefix than 62 is a damaged stream
 _ACT = np.array([0, 1, 2, 3, 4, 5, 5, 6, 6, 7, 7, 7, 8, 8, 8, 8] + [9] * 16, np.int64)  # activity buckets
 _N_ACT = 10
-# band probabilities: zero flag (activity x coordinate), sign (3), magnitudes (activity x K), escape
-_B_ZERO, _B_SIGN = 0, 3 * _N_ACT
+# band probabilities: all-zero vertex (activity), zero flag (activity x coordinate x nonzeros so far),
+# sign (3), magnitudes (activity x K), escape
+_B_VERTEX, _B_ZERO = 0, _N_ACT
+_B_SIGN = _B_ZERO + 9 * _N_ACT
 _B_MAG = _B_SIGN + 3
 _B_ESC = _B_MAG + _N_ACT * _K
 _B_SIZE = _B_ESC + _ESC
@@ -37,186 +40,207 @@ _MASK32 = 0xFFFFFFFF
 
 
 # ---------------------------------------------------------------- the binary coder
+# Coder state travels as scalars through returned tuples, so the compiled loops keep it in registers.
+# Encoder: low, range, cache, pending (bytes held back for a carry), pos; the buffer is sized by
+# _capacity up front. Decoder: range, code, pos.
 
 
 @njit(cache=True)
-def _put(buf, st, byte):  # pragma: no cover - compiled
-    """Append a byte to the growable output buffer; st[4] is the write position."""
-    if st[4] == len(buf):
-        bigger = np.empty(2 * len(buf), np.uint8)
-        bigger[: len(buf)] = buf
-        buf = bigger
-    buf[st[4]] = byte
-    st[4] += 1
-    return buf
-
-
-@njit(cache=True)
-def _shift_low(st, buf):  # pragma: no cover - compiled
-    """Emit the top byte of low, holding back 0xFF bytes until a carry is settled (st: low, range,
-    cache, cache size, position)."""
-    low = st[0]
+def _shift_low(low, cache, pending, pos, buf):  # pragma: no cover - compiled
+    """Emit the top byte of low, holding back 0xFF bytes until a carry is settled."""
     if low < 0xFF000000 or low >= (1 << 32):
         carry = low >> 32
-        temp = st[2]
+        temp = cache
         while True:
-            buf = _put(buf, st, (temp + carry) & 0xFF)
+            buf[pos] = (temp + carry) & 0xFF
+            pos += 1
             temp = 0xFF
-            st[3] -= 1
-            if st[3] == 0:
+            pending -= 1
+            if pending == 0:
                 break
-        st[2] = (low >> 24) & 0xFF
-    st[3] += 1
-    st[0] = (low & 0x00FFFFFF) << 8
-    return buf
+        cache = (low >> 24) & 0xFF
+    return (low & 0x00FFFFFF) << 8, cache, pending + 1, pos
 
 
 @njit(cache=True)
-def _enc_normalise(st, buf):  # pragma: no cover - compiled
-    while st[1] < _TOP:
-        st[1] <<= 8
-        buf = _shift_low(st, buf)
-    return buf
-
-
-@njit(cache=True)
-def _enc_bit(st, buf, probs, k, bit):  # pragma: no cover - compiled
+def _enc_bit(low, rng, cache, pending, pos, buf, probs, k, bit):  # pragma: no cover - compiled
     p = probs[k]
-    bound = (st[1] >> 11) * p
+    bound = (rng >> 11) * p
     if bit:
-        st[0] += bound
-        st[1] -= bound
+        low += bound
+        rng -= bound
         probs[k] = p - (p >> 5)
     else:
-        st[1] = bound
+        rng = bound
         probs[k] = p + ((2048 - p) >> 5)
-    return _enc_normalise(st, buf)
+    while rng < _TOP:
+        rng <<= 8
+        low, cache, pending, pos = _shift_low(low, cache, pending, pos, buf)
+    return low, rng, cache, pending, pos
 
 
 @njit(cache=True)
-def _enc_direct(st, buf, bit):  # pragma: no cover - compiled
-    st[1] >>= 1
+def _enc_direct(low, rng, cache, pending, pos, buf, bit):  # pragma: no cover - compiled
+    rng >>= 1
     if bit:
-        st[0] += st[1]
-    return _enc_normalise(st, buf)
+        low += rng
+    while rng < _TOP:
+        rng <<= 8
+        low, cache, pending, pos = _shift_low(low, cache, pending, pos, buf)
+    return low, rng, cache, pending, pos
 
 
 @njit(cache=True)
-def _encoder(capacity):  # pragma: no cover - compiled
-    st = np.zeros(5, np.int64)
-    st[1] = _MASK32
-    st[3] = 1
-    return st, np.empty(max(capacity, 64), np.uint8)
-
-
-@njit(cache=True)
-def _finish(st, buf):  # pragma: no cover - compiled
+def _finish(low, cache, pending, pos, buf):  # pragma: no cover - compiled
     for _ in range(5):
-        buf = _shift_low(st, buf)
-    return buf[: st[4]].copy()
+        low, cache, pending, pos = _shift_low(low, cache, pending, pos, buf)
+    return buf[:pos].copy()
 
 
 @njit(cache=True)
-def _next_byte(data, ds):  # pragma: no cover - compiled
-    """Next input byte; reading past the end gives zeros (ds[2] counts how far)."""
-    pos = ds[2]
-    ds[2] += 1
-    return np.int64(data[pos]) if 0 <= pos < len(data) else np.int64(0)
+def _capacity(values):  # pragma: no cover - compiled
+    """Bytes that coding these values can never exceed: every adaptive decision costs at most
+    log2(2048 / 31) < 6.1 bits (a probability never falls below 31), a direct bit 1 bit."""
+    bits = 64.0
+    for x in values.reshape(-1):
+        m = abs(x) - 1
+        decisions = 1 if x == 0 else 2 + min(m + 1, _K)
+        direct = 0
+        if x != 0 and m >= _K:
+            e = m - _K + 1
+            while (e >> (direct + 1)) > 0:
+                direct += 1
+            decisions += direct + 1
+        bits += 6.1 * decisions + direct
+    return int(bits / 8) + 64
+
+
+@njit(cache=True)
+def _byte(data, pos):  # pragma: no cover - compiled
+    """Input byte at pos; reading past the end gives zeros."""
+    return np.int64(data[pos]) if pos < len(data) else np.int64(0)
 
 
 @njit(cache=True)
 def _decoder(data):  # pragma: no cover - compiled
-    ds = np.zeros(4, np.int64)  # range, code, position, damaged
-    ds[0] = _MASK32
-    for _ in range(5):
-        ds[1] = ((ds[1] << 8) | _next_byte(data, ds)) & _MASK32
-    return ds
+    code = np.int64(0)
+    for pos in range(5):
+        code = ((code << 8) | _byte(data, pos)) & _MASK32
+    return np.int64(_MASK32), code, np.int64(5)
 
 
 @njit(cache=True)
-def _dec_normalise(ds, data):  # pragma: no cover - compiled
-    while ds[0] < _TOP:
-        ds[0] <<= 8
-        ds[1] = ((ds[1] << 8) | _next_byte(data, ds)) & _MASK32
-
-
-@njit(cache=True)
-def _dec_bit(ds, data, probs, k):  # pragma: no cover - compiled
+def _dec_bit(rng, code, pos, data, probs, k):  # pragma: no cover - compiled
     p = probs[k]
-    bound = (ds[0] >> 11) * p
-    if ds[1] < bound:
-        ds[0] = bound
+    bound = (rng >> 11) * p
+    if code < bound:
+        rng = bound
         probs[k] = p + ((2048 - p) >> 5)
         bit = 0
     else:
-        ds[1] -= bound
-        ds[0] -= bound
+        code -= bound
+        rng -= bound
         probs[k] = p - (p >> 5)
         bit = 1
-    _dec_normalise(ds, data)
-    return bit
+    while rng < _TOP:
+        rng <<= 8
+        code = ((code << 8) | _byte(data, pos)) & _MASK32
+        pos += 1
+    return rng, code, pos, bit
 
 
 @njit(cache=True)
-def _dec_direct(ds, data):  # pragma: no cover - compiled
-    ds[0] >>= 1
+def _dec_direct(rng, code, pos, data):  # pragma: no cover - compiled
+    rng >>= 1
     bit = 0
-    if ds[1] >= ds[0]:
-        ds[1] -= ds[0]
+    if code >= rng:
+        code -= rng
         bit = 1
-    _dec_normalise(ds, data)
-    return bit
+    while rng < _TOP:
+        rng <<= 8
+        code = ((code << 8) | _byte(data, pos)) & _MASK32
+        pos += 1
+    return rng, code, pos, bit
 
 
 # ---------------------------------------------------------------- integers
 
 
 @njit(cache=True)
-def _enc_int(st, buf, probs, zero, sign, mag, esc, value):  # pragma: no cover - compiled
-    """Zero flag, sign, unary magnitude up to K, then Exp-Golomb (adaptive prefix, direct suffix)."""
-    buf = _enc_bit(st, buf, probs, zero, value != 0)
+def _enc_int(low, rng, cache, pending, pos, buf, probs, zero, sign, mag, esc, value):  # pragma: no cover
+    """Zero flag, then (unless zero) _enc_nonzero."""
+    low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, zero, value != 0)
     if value == 0:
-        return buf
-    buf = _enc_bit(st, buf, probs, sign, value < 0)
+        return low, rng, cache, pending, pos
+    return _enc_nonzero(low, rng, cache, pending, pos, buf, probs, sign, mag, esc, value)
+
+
+@njit(cache=True)
+def _enc_nonzero(low, rng, cache, pending, pos, buf, probs, sign, mag, esc, value):  # pragma: no cover
+    """Sign, unary magnitude up to K, then Exp-Golomb (adaptive prefix, direct suffix)."""
+    low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, sign, value < 0)
     m = abs(value) - 1
     for k in range(_K):
         more = m > k
-        buf = _enc_bit(st, buf, probs, mag + k, more)
+        low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, mag + k, more)
         if not more:
-            return buf
+            return low, rng, cache, pending, pos
     e = m - _K + 1
     nb = 0
     while (e >> (nb + 1)) > 0:
         nb += 1
-    for i in range(nb):
-        buf = _enc_bit(st, buf, probs, esc + min(i, _ESC - 1), 1)
-    buf = _enc_bit(st, buf, probs, esc + min(nb, _ESC - 1), 0)
+    for i in range(nb + 1):
+        low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs,
+                                                 esc + min(i, _ESC - 1), i < nb)
     for i in range(nb - 1, -1, -1):
-        buf = _enc_direct(st, buf, (e >> i) & 1)
-    return buf
+        low, rng, cache, pending, pos = _enc_direct(low, rng, cache, pending, pos, buf, (e >> i) & 1)
+    return low, rng, cache, pending, pos
 
 
 @njit(cache=True)
-def _dec_int(ds, data, probs, zero, sign, mag, esc):  # pragma: no cover - compiled
-    """Inverse of _enc_int; an escape prefix longer than 62 marks the stream damaged (ds[3])."""
-    if _dec_bit(ds, data, probs, zero) == 0:
-        return np.int64(0)
-    negative = _dec_bit(ds, data, probs, sign)
+def _dec_int(rng, code, pos, data, probs, zero, sign, mag, esc):  # pragma: no cover - compiled
+    """Inverse of _enc_int: (range, code, pos, value, damaged)."""
+    rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs, zero)
+    if nonzero == 0:
+        return rng, code, pos, np.int64(0), False
+    return _dec_nonzero(rng, code, pos, data, probs, sign, mag, esc)
+
+
+@njit(cache=True)
+def _dec_nonzero(rng, code, pos, data, probs, sign, mag, esc):  # pragma: no cover - compiled
+    """Inverse of _enc_nonzero: (range, code, pos, value, damaged); an escape prefix longer than 62
+    is damage."""
+    rng, code, pos, negative = _dec_bit(rng, code, pos, data, probs, sign)
     m = np.int64(0)
-    while m < _K and _dec_bit(ds, data, probs, mag + m):
+    while m < _K:
+        rng, code, pos, more = _dec_bit(rng, code, pos, data, probs, mag + m)
+        if not more:
+            break
         m += 1
     if m == _K:
         nb = 0
-        while _dec_bit(ds, data, probs, esc + min(nb, _ESC - 1)):
+        while True:
+            rng, code, pos, more = _dec_bit(rng, code, pos, data, probs, esc + min(nb, _ESC - 1))
+            if not more:
+                break
             nb += 1
             if nb > 62:
-                ds[3] = 1
-                return np.int64(0)
+                return rng, code, pos, np.int64(0), True
         e = np.int64(1)
         for _ in range(nb):
-            e = (e << 1) | _dec_direct(ds, data)
+            rng, code, pos, bit = _dec_direct(rng, code, pos, data)
+            e = (e << 1) | bit
         m = e + _K - 1
-    return -(m + 1) if negative else m + 1
+    return rng, code, pos, -(m + 1) if negative else m + 1, False
+
+
+@njit(cache=True)
+def _vertex_context(prev, cur, v, a, b):  # pragma: no cover - compiled
+    """Activity bucket of vertex v: its magnitudes one sample earlier and its predictors' in this one."""
+    act = 0
+    for i in range(3):
+        act += 2 * abs(prev[v, i]) + abs(cur[a, i]) + abs(cur[b, i])
+    return _ACT[min(act, 31)]
 
 
 @njit(cache=True)
@@ -234,20 +258,33 @@ def _band_context(prev, cur, v, a, b, i):  # pragma: no cover - compiled
 def _encode_band(res, order, a, b):  # pragma: no cover - compiled
     length, n, _ = res.shape
     probs = np.full(_B_SIZE, _HALF, np.int64)
-    st, buf = _encoder(length * n // 2 + 64)
+    buf = np.empty(_capacity(res), np.uint8)
+    low, rng, cache, pending, pos = np.int64(0), np.int64(_MASK32), np.int64(0), np.int64(1), np.int64(0)
     prev = np.zeros((n + 1, 3), np.int64)
     cur = np.zeros((n + 1, 3), np.int64)
     for j in range(length):
         for v in order:
             av, bv = a[v], b[v]
+            nonzero = res[j, v, 0] != 0 or res[j, v, 1] != 0 or res[j, v, 2] != 0
+            vctx = _B_VERTEX + _vertex_context(prev, cur, v, av, bv)
+            low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, vctx, nonzero)
+            nz = 0
             for i in range(3):
-                ctx, sctx = _band_context(prev, cur, v, av, bv, i)
                 r = res[j, v, i]
-                buf = _enc_int(st, buf, probs, _B_ZERO + 3 * ctx + i, _B_SIGN + sctx, _B_MAG + _K * ctx,
-                               _B_ESC, r)
                 cur[v, i] = r
+                if not nonzero:
+                    continue
+                ctx, sctx = _band_context(prev, cur, v, av, bv, i)
+                zero, sign, mag = _B_ZERO + 9 * ctx + 3 * i + nz, _B_SIGN + sctx, _B_MAG + _K * ctx
+                if i == 2 and nz == 0:  # the vertex is not all zero: this one cannot be
+                    low, rng, cache, pending, pos = _enc_nonzero(low, rng, cache, pending, pos, buf, probs,
+                                                                 sign, mag, _B_ESC, r)
+                else:
+                    low, rng, cache, pending, pos = _enc_int(low, rng, cache, pending, pos, buf, probs,
+                                                             zero, sign, mag, _B_ESC, r)
+                nz += 1 if r != 0 else 0
         prev, cur = cur, prev
-    return _finish(st, buf)
+    return _finish(low, cache, pending, pos, buf)
 
 
 @njit(cache=True)
@@ -258,7 +295,7 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
     (length, 3 n) scaled by step. Returns False for a damaged stream."""
     n = len(order)
     probs = np.full(_B_SIZE, _HALF, np.int64)
-    ds = _decoder(data)
+    rng, code, pos = _decoder(data)
     prev = np.zeros((n + 1, 3), np.int64)
     cur = np.zeros((n + 1, 3), np.int64)
     work = np.zeros((n + 1, 3), np.int64)  # row n stays zero: the "no predictor" vertex
@@ -267,10 +304,23 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
     for j in range(length):
         for v in order:
             av, bv, cv = a[v], b[v], c[v]
+            rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs,
+                                               _B_VERTEX + _vertex_context(prev, cur, v, av, bv))
+            nz = 0
             for i in range(3):
-                ctx, sctx = _band_context(prev, cur, v, av, bv, i)
-                r = _dec_int(ds, data, probs, _B_ZERO + 3 * ctx + i, _B_SIGN + sctx, _B_MAG + _K * ctx,
-                             _B_ESC)
+                r = np.int64(0)
+                if nonzero:
+                    ctx, sctx = _band_context(prev, cur, v, av, bv, i)
+                    zero, sign, mag = _B_ZERO + 9 * ctx + 3 * i + nz, _B_SIGN + sctx, _B_MAG + _K * ctx
+                    if i == 2 and nz == 0:
+                        rng, code, pos, r, damaged = _dec_nonzero(rng, code, pos, data, probs, sign, mag,
+                                                                  _B_ESC)
+                    else:
+                        rng, code, pos, r, damaged = _dec_int(rng, code, pos, data, probs, zero, sign, mag,
+                                                              _B_ESC)
+                    if damaged:
+                        return False
+                    nz += 1 if r != 0 else 0
                 cur[v, i] = r
                 if temporal:
                     r += last[v, i]
@@ -281,10 +331,8 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
                     ints[j, v, i] = q
                 else:
                     floats[j, 3 * v + i] = np.float32(q) * step
-        if ds[3]:
-            return False
         prev, cur = cur, prev
-    return ds[2] <= len(data) + 5
+    return pos <= len(data) + 5
 
 
 def encode_band(res: np.ndarray, pred: Predictors) -> bytes:
@@ -314,25 +362,28 @@ def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool, tempo
 def _encode_corrections(miss, values, order, a, b):  # pragma: no cover - compiled
     frames, n = miss.shape
     probs = np.full(_R_SIZE, _HALF, np.int64)
-    st, buf = _encoder(frames * n // 8 + 64)
+    buf = np.empty(_capacity(values) + (7 * miss.size) // 8 + 64, np.uint8)
+    low, rng, cache, pending, pos = np.int64(0), np.int64(_MASK32), np.int64(0), np.int64(1), np.int64(0)
     was = np.zeros(n + 1, np.int64)
     now = np.zeros(n + 1, np.int64)  # row n stays zero
     k = 0
     for f in range(frames):
         for v in order:
             m = miss[f, v]
-            buf = _enc_bit(st, buf, probs, _R_MISS + 3 * was[v] + now[a[v]] + now[b[v]], m)
+            low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs,
+                                                     _R_MISS + 3 * was[v] + now[a[v]] + now[b[v]], m)
             now[v] = m
             if m:
                 nz = 0
                 for i in range(3):
                     r = values[k, i]
-                    buf = _enc_int(st, buf, probs, _R_ZERO + 3 * i + nz, _R_SIGN + i, _R_MAG + _K * i,
-                                   _R_ESC, r)
+                    low, rng, cache, pending, pos = _enc_int(low, rng, cache, pending, pos, buf, probs,
+                                                             _R_ZERO + 3 * i + nz, _R_SIGN + i,
+                                                             _R_MAG + _K * i, _R_ESC, r)
                     nz += 1 if r != 0 and nz < 2 else 0
                 k += 1
         was, now = now, was
-    return _finish(st, buf)
+    return _finish(low, cache, pending, pos, buf)
 
 
 @njit(cache=True)
@@ -341,28 +392,30 @@ def _decode_corrections(data, frames, order, a, b, count, flat, values):  # prag
     or holds a different number of corrections."""
     n = len(order)
     probs = np.full(_R_SIZE, _HALF, np.int64)
-    ds = _decoder(data)
+    rng, code, pos = _decoder(data)
     was = np.zeros(n + 1, np.int64)
     now = np.zeros(n + 1, np.int64)
     k = 0
     for f in range(frames):
         for v in order:
-            m = _dec_bit(ds, data, probs, _R_MISS + 3 * was[v] + now[a[v]] + now[b[v]])
+            rng, code, pos, m = _dec_bit(rng, code, pos, data, probs,
+                                         _R_MISS + 3 * was[v] + now[a[v]] + now[b[v]])
             now[v] = m
             if m:
                 if k == count:
                     return False
                 nz = 0
                 for i in range(3):
-                    r = _dec_int(ds, data, probs, _R_ZERO + 3 * i + nz, _R_SIGN + i, _R_MAG + _K * i, _R_ESC)
+                    rng, code, pos, r, damaged = _dec_int(rng, code, pos, data, probs, _R_ZERO + 3 * i + nz,
+                                                          _R_SIGN + i, _R_MAG + _K * i, _R_ESC)
+                    if damaged:
+                        return False
                     values[k, i] = r
                     nz += 1 if r != 0 and nz < 2 else 0
                 flat[k] = f * n + v
                 k += 1
-        if ds[3]:
-            return False
         was, now = now, was
-    return k == count and ds[2] <= len(data) + 5
+    return k == count and pos <= len(data) + 5
 
 
 def encode_corrections(flat: np.ndarray, values: np.ndarray, frames: int, pred: Predictors) -> bytes:
