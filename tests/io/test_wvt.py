@@ -236,11 +236,12 @@ def test_range_coded_bands_round_trip(nx, length, seed, scale):
     p = predictors(tris, len(v2))
     q = np.rint(rng.laplace(scale=max(scale, 1e-9), size=(length, len(v2), 3))).astype(np.int64)
     res = residuals(q.transpose(1, 0, 2), p).transpose(1, 0, 2)
-    assert np.array_equal(decode_band(encode_band(res, p), length, p, True, False, None), q)
-    assert np.array_equal(decode_band(encode_band(q, p), length, p, False, False, None), q)
     diff = np.diff(res, axis=0, prepend=0)
-    assert np.array_equal(decode_band(encode_band(diff, p), length, p, True, True, None), q)
-    floats = decode_band(encode_band(q, p), length, p, False, False, 0.5)
+    for sparse in (False, True):
+        for values, spatial, temporal in ((res, True, False), (q, False, False), (diff, True, True)):
+            coded = encode_band(values, p, sparse)
+            assert np.array_equal(decode_band(coded, length, p, spatial, temporal, sparse, None), q)
+    floats = decode_band(encode_band(q, p, True), length, p, False, False, True, 0.5)
     assert np.array_equal(floats, (q * np.float32(0.5)).astype(np.float32).reshape(length, 3 * len(v2)))
     flat = np.flatnonzero(rng.random(length * len(v2)) < 0.3)
     values = rng.integers(-3, 4, size=(len(flat), 3))
@@ -256,7 +257,7 @@ def test_range_coded_bands_round_trip(nx, length, seed, scale):
 def test_range_decoder_survives_random_bytes(blob, length):
     v2, tris = rectangle_mesh(1.0, 1.0, 3, 3)
     p = predictors(tris, len(v2))
-    out = decode_band(blob, length, p, True, True, None)
+    out = decode_band(blob, length, p, True, True, True, None)
     assert out is None or out.shape == (length, len(v2), 3)
     got = decode_corrections(blob, length, 5, p)
     assert got is None or len(got[0]) == 5

@@ -4,7 +4,8 @@ The coder is a carry-propagating binary range coder in the style of LZMA's: 32-b
 probabilities adapted by 1/32 of the error after every decision. A signed integer is binarised as a
 zero flag, a sign, up to K unary magnitude decisions and an Exp-Golomb escape. Band fields
 (frames, vertices, 3) are coded frame by frame in the mesh-prediction order (efabric.io.mesh_prediction):
-one decision says whether a vertex's three values are all zero, then each value is coded in a context
+on sparse bands one decision first says whether a vertex's three values are all zero; each value is
+coded in a context
 chosen from the magnitudes already decoded around it: the same vertex one sample earlier, its two
 predictor vertices and its previous coordinate. The decoder undoes the
 parallelogram prediction in the same pass. Residual-layer corrections are coded as one miss flag per
@@ -255,7 +256,7 @@ def _band_context(prev, cur, v, a, b, i):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _encode_band(res, order, a, b):  # pragma: no cover - compiled
+def _encode_band(res, order, a, b, vertex_flags):  # pragma: no cover - compiled
     length, n, _ = res.shape
     probs = np.full(_B_SIZE, _HALF, np.int64)
     buf = np.empty(_capacity(res), np.uint8)
@@ -265,9 +266,12 @@ def _encode_band(res, order, a, b):  # pragma: no cover - compiled
     for j in range(length):
         for v in order:
             av, bv = a[v], b[v]
-            nonzero = res[j, v, 0] != 0 or res[j, v, 1] != 0 or res[j, v, 2] != 0
-            vctx = _B_VERTEX + _vertex_context(prev, cur, v, av, bv)
-            low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, vctx, nonzero)
+            nonzero = True
+            if vertex_flags:
+                nonzero = res[j, v, 0] != 0 or res[j, v, 1] != 0 or res[j, v, 2] != 0
+                vctx = _B_VERTEX + _vertex_context(prev, cur, v, av, bv)
+                low, rng, cache, pending, pos = _enc_bit(low, rng, cache, pending, pos, buf, probs, vctx,
+                                                         nonzero)
             nz = 0
             for i in range(3):
                 r = res[j, v, i]
@@ -276,19 +280,19 @@ def _encode_band(res, order, a, b):  # pragma: no cover - compiled
                     continue
                 ctx, sctx = _band_context(prev, cur, v, av, bv, i)
                 zero, sign, mag = _B_ZERO + 9 * ctx + 3 * i + nz, _B_SIGN + sctx, _B_MAG + _K * ctx
-                if i == 2 and nz == 0:  # the vertex is not all zero: this one cannot be
+                if vertex_flags and i == 2 and nz == 0:  # the vertex is not all zero: this one cannot be
                     low, rng, cache, pending, pos = _enc_nonzero(low, rng, cache, pending, pos, buf, probs,
                                                                  sign, mag, _B_ESC, r)
                 else:
                     low, rng, cache, pending, pos = _enc_int(low, rng, cache, pending, pos, buf, probs,
                                                              zero, sign, mag, _B_ESC, r)
-                nz += 1 if r != 0 else 0
+                nz += 1 if r != 0 and vertex_flags else 0
         prev, cur = cur, prev
     return _finish(low, cache, pending, pos, buf)
 
 
 @njit(cache=True)
-def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
+def _decode_band(data, length, order, a, b, c, spatial, temporal, vertex_flags, step, ints,
                  floats):  # pragma: no cover - compiled
     """Decode residuals, undo the temporal difference (when temporal) and the parallelogram prediction
     (when spatial) frame by frame, into ints (length, n, 3) when it is not empty, else into floats
@@ -304,15 +308,17 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
     for j in range(length):
         for v in order:
             av, bv, cv = a[v], b[v], c[v]
-            rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs,
-                                               _B_VERTEX + _vertex_context(prev, cur, v, av, bv))
+            nonzero = 1
+            if vertex_flags:
+                rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs,
+                                                   _B_VERTEX + _vertex_context(prev, cur, v, av, bv))
             nz = 0
             for i in range(3):
                 r = np.int64(0)
                 if nonzero:
                     ctx, sctx = _band_context(prev, cur, v, av, bv, i)
                     zero, sign, mag = _B_ZERO + 9 * ctx + 3 * i + nz, _B_SIGN + sctx, _B_MAG + _K * ctx
-                    if i == 2 and nz == 0:
+                    if vertex_flags and i == 2 and nz == 0:
                         rng, code, pos, r, damaged = _dec_nonzero(rng, code, pos, data, probs, sign, mag,
                                                                   _B_ESC)
                     else:
@@ -320,7 +326,7 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
                                                               _B_ESC)
                     if damaged:
                         return False
-                    nz += 1 if r != 0 else 0
+                    nz += 1 if r != 0 and vertex_flags else 0
                 cur[v, i] = r
                 if temporal:
                     r += last[v, i]
@@ -335,13 +341,16 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, step, ints,
     return pos <= len(data) + 5
 
 
-def encode_band(res: np.ndarray, pred: Predictors) -> bytes:
-    """Range-code integer residuals (length, n, 3), frame by frame in the predictors' order."""
-    return _encode_band(np.ascontiguousarray(res, np.int64), pred.order, pred.a, pred.b).tobytes()
+def encode_band(res: np.ndarray, pred: Predictors, vertex_flags: bool) -> bytes:
+    """Range-code integer residuals (length, n, 3), frame by frame in the predictors' order; with
+    vertex_flags, one decision first says whether a vertex's three values are all zero (worth it on
+    sparse bands)."""
+    return _encode_band(np.ascontiguousarray(res, np.int64), pred.order, pred.a, pred.b,
+                        vertex_flags).tobytes()
 
 
 def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool, temporal: bool,
-                step: float | None) -> np.ndarray | None:
+                vertex_flags: bool, step: float | None) -> np.ndarray | None:
     """Inverse of encode_band plus the predictions (the temporal difference, then the parallelogram):
     integers (length, n, 3), or with a step the dequantised values (length, 3 n) float32; None when the
     stream is damaged."""
@@ -349,7 +358,7 @@ def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool, tempo
     ints = np.empty((0, 0, 0) if step else (length, n, 3), np.int64)
     floats = np.empty((length, 3 * n) if step else (0, 0), np.float32)
     ok = _decode_band(np.frombuffer(data, np.uint8), length, pred.order, pred.a, pred.b, pred.c, spatial,
-                      temporal, np.float32(step or 0.0), ints, floats)
+                      temporal, vertex_flags, np.float32(step or 0.0), ints, floats)
     if not ok:
         return None
     return floats if step else ints

@@ -45,6 +45,7 @@ _RANGE_CODED = (_BAND, _LEVEL, _RESIDUAL)  # from version 3 stored as they are, 
 _MAX_HEAD = 1 << 30
 _SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 _DEAD_ZONE = 0.6  # coefficients below 0.6 steps quantise to zero (rounding would be 0.5)
+_SPARSE = 0.8  # fraction of all-zero vertices from which a band codes all-zero-vertex decisions
 
 
 @dataclass(frozen=True)
@@ -190,12 +191,14 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
 def _code_band(q: np.ndarray, pred: Predictors, layouts: tuple[int, ...] = (0, 1)) -> bytes:
     """Band (length, n_coded, 3) ints -> a flags byte + the range-coded values, the smallest of the
     layouts (flag values) tried. Flag bit 0: parallelogram residuals over the mesh instead of the values;
-    bit 1: then differences from the previous sample (worth trying on the approximation band)."""
+    bit 1: then differences from the previous sample (worth trying on the approximation band); bit 2
+    (set when at least 80 % of the vertices are all zero): all-zero-vertex decisions."""
     coded = []
     for flags in layouts:
         r = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2) if flags & 1 else q
         r = np.diff(r, axis=0, prepend=0) if flags & 2 else r
-        coded.append(bytes([flags]) + encode_band(r, pred))
+        sparse = r.size > 0 and np.mean(~r.any(axis=2)) >= _SPARSE
+        coded.append(bytes([flags | 4 * sparse]) + encode_band(r, pred, sparse))
     return min(coded, key=len)
 
 
@@ -220,10 +223,10 @@ def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float |
     """Inverse of _code_band: integers (length, n_coded, 3), or with a step the dequantised
     coefficients (length, 3 n_coded) float32."""
     (flags,) = cur.unpack("B", "band flags")
-    if flags > 3:
+    if flags > 7:
         raise cur.fail(f"unknown band flags {flags}")
     out = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred,
-                      bool(flags & 1), bool(flags & 2), step)
+                      bool(flags & 1), bool(flags & 2), bool(flags & 4), step)
     if out is None:
         raise cur.fail("coefficients are damaged")
     return out
@@ -499,7 +502,7 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
     chunks = [_chunk(_BAND, j, raw, level) for j, raw in enumerate(coded)]
     chunks.append(_chunk(_RESIDUAL, 0, _residual_layer(approx, x, header.tolerance * (1.0 - margin),
                                                        header.pred), level))
-    return _stream(anim, header, chunks, level), [(raw[0],) for raw in coded]
+    return _stream(anim, header, chunks, level), [(raw[0] & 3,) for raw in coded]
 
 
 def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float, pred: Predictors) -> bytes:
