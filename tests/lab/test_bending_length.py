@@ -48,13 +48,12 @@ def test_warp_weft_bias_rigidities_recovered(angle):
     assert r.flexural_rigidity_N_m == pytest.approx(float(m.bending_rigidity(np.radians(angle))), rel=0.03)
 
 
-@pytest.mark.xfail(strict=True, reason="hinge bending on full-width 2D meshes is mesh dependent: "
-                   "c changes -6.6/+2.8/+8.3/+15.4 % at 0/15/30/45 deg (docs/lab.md)")
 def test_mesh_rotation_changes_c_by_at_most_2_percent():
     m = strip_material(0.02)
     cs = [bending_length_test(m, nx=16, ny=10, width_m=0.025, rotation_deg=r).bending_length_m
           for r in (0.0, 15.0, 30.0, 45.0)]
     assert max(cs) / min(cs) - 1 <= 0.02
+    assert cs[0] == pytest.approx(0.02, rel=0.01)
 
 
 def test_bending_length_cli_json():

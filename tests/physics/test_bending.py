@@ -1,12 +1,14 @@
-"""Hinge bending: exact Jacobian, invariances, direction law, analytic cylinder energies."""
+"""Rosette hinge bending: exact Jacobian, invariances, mesh-independent curvature, direction law."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from efabric.physics.forces.bending import BendingForce, mirror_points
-from efabric.physics.grid import rectangle_mesh
+from efabric.errors import MaterialError
+from efabric.lab.specimens import disc_mesh, strip_mesh
+from efabric.physics.forces.bending import BendingForce, _angles, mirror_points, plate_law
+from efabric.physics.grid import rectangle_mesh, roll_onto_cylinder
 from efabric.physics.material import Material, PiecewiseLinearCurve
 from efabric.physics.model import build_cloth_model
 
@@ -111,39 +113,74 @@ def test_internal_forces_conserve_momentum():
     assert np.abs(np.cross(xb, f).sum(axis=0)).max() < 1e-12 * scale
 
 
-def cylinder(x2d, radius, along):
-    """Roll flat points onto a cylinder curving along `along` ('x' or 'y')."""
-    s, other = (x2d[:, 0], x2d[:, 1]) if along == "x" else (x2d[:, 1], x2d[:, 0])
-    a = s / radius
-    out = np.zeros((len(x2d), 3))
-    out[:, 0 if along == "x" else 1] = radius * np.sin(a)
-    out[:, 1 if along == "x" else 0] = other
-    out[:, 2] = radius * (1 - np.cos(a))
-    return out
+@pytest.mark.parametrize("mesh, tol", [("right", 1e-9), ("alternating", 0.13), ("rotated-30", 0.05),
+                                       ("delaunay", 0.05)])
+@pytest.mark.parametrize("angle", [0.0, 0.4, np.pi / 4, 1.3])
+def test_cylinder_energy_is_the_plate_energy_on_any_mesh(mesh, tol, angle):
+    """Interior triangles store the plate energy of the cylinder's curvature (c^2, s^2, cs)/R;
+    on parallelogram pairs each triangle reads that curvature exactly."""
+    if mesh in ("right", "alternating"):
+        verts, tris = rectangle_mesh(0.3, 0.2, 12, 8, mesh)
+    else:
+        rotated = mesh == "rotated-30"
+        verts, tris = strip_mesh(0.3, 0.2, 12, 8, 30.0) if rotated else disc_mesh(0.15, 0.05, 0.02)
+    model = build_cloth_model(verts, tris, fabric(1e-6, 1e-6, 1e-6), warp=(0.6, 0.8))
+    term = BendingForce(model)
+    radius = 0.5
+    x = roll_onto_cylinder(verts - verts.mean(axis=0), radius, angle)
+    kappa = term.curvatures(_angles(x, term.hinges))
+    inner = np.all(term.tri_hinges >= 0, axis=1)
+    warp = np.arctan2(0.8, 0.6)
+    c, s = np.cos(angle - warp), np.sin(angle - warp)
+    expected = np.array([c * c, s * s, c * s]) / radius
+    assert inner.sum() > 0.5 * len(tris)
+    law = plate_law(model.materials[0])
+    area = model.rest_areas()[inner]
+    stored = np.sum(area * law.evaluate(kappa[inner])[0])
+    assert stored == pytest.approx(law.evaluate(expected[None])[0][0] * area.sum(), rel=max(tol, 1e-3))
+    if mesh == "right":
+        assert np.abs(kappa[inner] - expected).max() < 2e-3 / radius
 
 
-@pytest.mark.parametrize("along, warp_angle", [("x", 0.0), ("y", 0.0), ("x", 0.5), ("y", 1.1)])
-def test_cylinder_energy_follows_the_direction_law(along, warp_angle):
-    """On a right-diagonal mesh a cylinder about a mesh axis bends only the edges across it."""
-    b1, b2, b45 = 2e-6, 1e-6, 0.8e-6
-    material = fabric(b1, b2, b45)
-    warp = (np.cos(warp_angle), np.sin(warp_angle))
-    verts, tris = rectangle_mesh(0.3, 0.2, 6, 4, "right")
-    model = build_cloth_model(verts, tris, material, warp=warp)
-    radius = 0.4
-    x = cylinder(verts, radius, along)
-    energy = BendingForce(model).evaluate(x, x, 0.0).energy
-    # bending direction (the beam axis) measured from the warp
-    theta = (0.0 if along == "x" else np.pi / 2) - warp_angle
-    c, s = np.cos(theta), np.sin(theta)
-    rigidity = 1.0 / (c**4 / b1 + (4 / b45 - 1 / b1 - 1 / b2) * s**2 * c**2 + s**4 / b2)
-    # vertices at arc length i*h: consecutive chords turn by h/R
-    h = 0.3 / 6 if along == "x" else 0.2 / 4
-    angle = h / radius
-    count_lines = 6 - 1 if along == "x" else 4 - 1
-    width = 0.2 if along == "x" else 0.3
-    expected = count_lines * 0.5 * rigidity * width / h * angle**2
-    assert energy == pytest.approx(expected, rel=1e-10)
+@pytest.mark.parametrize("b", [(2e-6, 1e-6, 0.8e-6), (1e-6, 1e-6, 1e-6), (6.6e-5, 7.2e-5, 2.3e-5),
+                               (1e-6, 1.2e-6, 2.6e-6)], ids=["aniso", "iso", "soft-bias", "stiff-bias"])
+def test_free_strip_follows_the_direction_law(b):
+    """A moment M t t^T on the plate's compliance gives the strip rigidity B(theta) of the law."""
+    material = fabric(*b)
+    law = plate_law(material)
+    compliance = np.linalg.inv(law.stiffness())  # on (k11, k22, k12) vs (M11, M22, 2 M12)
+    for theta in np.linspace(0.0, np.pi / 2, 7):
+        c, s = np.cos(theta), np.sin(theta)
+        moment = np.array([c * c, s * s, 2 * c * s])  # dW/dk for M t t^T with M = 1
+        k = compliance @ moment
+        along = c * c * k[0] + s * s * k[1] + 2 * c * s * k[2]
+        assert 1.0 / along == pytest.approx(float(material.bending_rigidity(theta)), rel=1e-12)
+
+
+def test_free_bias_strip_follows_the_bias_curve():
+    """With moment curves, a free 45 deg strip under M bends by the bias curve's curvature at M."""
+    warp = PiecewiseLinearCurve((0.0, 50.0, 200.0), (0.0, 1e-4, 1.5e-4))
+    bias = PiecewiseLinearCurve((0.0, 80.0, 300.0), (0.0, 0.9e-4, 1.4e-4))
+    material = fabric(2e-6, 1e-6, 1.1e-6, moment_warp=warp, moment_bias=bias)
+    law = plate_law(material)
+    assert law.components[2].curve is not None
+    for m in (2e-5, 1.2e-4, 1.6e-4):
+        target = m * np.array([0.5, 0.5, 1.0])
+        k = np.zeros((1, 3))
+        for _ in range(30):  # Newton on dW/dk = target
+            _, moment, tangent = law.evaluate(k)
+            k = k + np.linalg.solve(tangent[0], target - moment[0])[None]
+        along = 0.5 * (k[0, 0] + k[0, 1] + 2 * k[0, 2])
+        expected = float(np.interp(m, bias.y, bias.x)) if m <= bias.y[-1] else None
+        if expected is None:
+            slope = (bias.x[-1] - bias.x[-2]) / (bias.y[-1] - bias.y[-2])
+            expected = bias.x[-1] + (m - bias.y[-1]) * slope
+        assert along == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_bias_above_what_a_plate_allows_is_refused():
+    with pytest.raises(MaterialError, match="too high"):
+        plate_law(fabric(1e-6, 1e-6, 50e-6))
 
 
 def test_clamp_is_the_full_spring_on_half_the_dual_length():

@@ -83,4 +83,6 @@ def test_fast_sphere_does_not_tunnel_through_a_sheet():
     d, _ = col.signed_distance(state.x)
     assert d.min() > 0.99 * THICK
     top = col.vertices[:, 2].max()
-    assert abs(state.x[:, 2].max() - (top + THICK)) < 2e-3  # carried up on the pole, not left behind
+    # carried up on the pole, not left behind (tunnelling would leave it 0.2 m below); it slides a
+    # few mm on the coarse pole (friction 0.3), so the band is 5 mm
+    assert abs(state.x[:, 2].max() - (top + THICK)) < 5e-3

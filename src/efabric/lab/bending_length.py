@@ -6,8 +6,9 @@ rigidity B = w c^3 (physics-validation.md section 3.1). The rig clamps the strip
 the edge, hangs the overhang under gravity to static equilibrium and finds O by a secant search.
 
 Everything is per unit width. By default the simulated strip is narrow (cells four times longer
-than wide): hinge bending on cells wider than long has a soft width-wise mode that makes a
-gravity cantilever 15-35 % too flexible (docs/lab.md); width_m = 0.025 runs the full strip.
+than wide), free to curve anticlastically as the direction law assumes (physics-validation.md
+2.2a); width_m = 0.025 runs the full strip, which bends nearly cylindrically, so that a bias strip
+comes out about 5 % stiffer than B45 (docs/bending.md).
 """
 
 from __future__ import annotations

@@ -5,11 +5,7 @@ EI = 2 sqrt(3)e-9 N*m per unit width, clamped at x = 0 (both edge vertices fixed
 clamp hinge), loaded at the tip by P = lambda EI / L^2 per unit width in -z; static Newton
 solve with load continuation.
 
-The benchmark is a beam, so the strip may bend only across its transverse edges: a
-one-element-wide strip has no longitudinal hinges, and with an isotropic B its cell diagonals
-fold freely (measured 12 % too much axial shortening at lambda = 5, not falling with N). The
-rig's material therefore has bias rigidity 1e4 EI, which keeps the diagonals straight; the warp
-rigidity, the one the beam tests, is EI.
+The strip's material is isotropic in bending (B = EI in every direction).
 """
 
 from __future__ import annotations
@@ -35,7 +31,7 @@ EI = 2.0 * np.sqrt(3.0) * 1e-9  # N*m per unit width
 
 EISCHEN = Material(name="eischen", areal_density=1.0, thickness=np.sqrt(12.0 * EI / EA),
                    stretch_warp=EA, stretch_weft=EA, shear=0.5 * EA, poisson_warp_weft=0.0,
-                   bending_warp=EI, bending_weft=EI, bending_bias=1e4 * EI,
+                   bending_warp=EI, bending_weft=EI, bending_bias=EI,
                    source="Eischen benchmark, physics-validation.md section 1.3")
 
 

@@ -26,11 +26,12 @@ def strip_mesh(length: float, width: float, nx: int, ny: int, rotation_deg: floa
                ) -> tuple[np.ndarray, np.ndarray]:
     """A length x width strip (x along length): (vertices (n, 2), triangles).
 
-    rotation_deg = 0 gives the structured alternating grid; otherwise the interior is a square
-    lattice of spacing length/nx rotated by that angle, Delaunay-triangulated with the outline.
+    rotation_deg = 0 gives the structured grid of parallelogram pairs (one diagonal direction, on
+    which the bending rosette is exact); otherwise the interior is a square lattice of spacing
+    length/nx rotated by that angle, Delaunay-triangulated with the outline.
     """
     if abs(rotation_deg) < 1e-12:
-        return rectangle_mesh(length, width, nx, ny)
+        return rectangle_mesh(length, width, nx, ny, "right")
     h = length / nx
     outline = _boundary_points(length, width, h)
     a = np.radians(rotation_deg)

@@ -34,3 +34,15 @@ def rectangle_mesh(
     t1 = np.where(flip[:, None], np.column_stack([a, b, d]), np.column_stack([a, b, c]))
     t2 = np.where(flip[:, None], np.column_stack([b, c, d]), np.column_stack([a, c, d]))
     return verts, np.concatenate([t1, t2])
+
+
+def roll_onto_cylinder(points: np.ndarray, radius: float, angle: float) -> np.ndarray:
+    """Flat points (n, 2) rolled isometrically onto a cylinder of that radius (m) curving along
+    the in-plane direction `angle` (rad), rising towards +z: (n, 3)."""
+    d = np.array([np.cos(angle), np.sin(angle)])
+    o = np.array([-d[1], d[0]])
+    s, w = points @ d, points @ o
+    out = np.zeros((len(points), 3))
+    out[:, :2] = np.outer(radius * np.sin(s / radius), d) + np.outer(w, o)
+    out[:, 2] = radius * (1.0 - np.cos(s / radius))
+    return out

@@ -1,7 +1,7 @@
 """Fast assembly of per-element Jacobian blocks into one (3n, 3n) CSR matrix.
 
-The sparsity pattern is computed once from the element-vertex lists; each later assembly is a
-single bincount of the block values into the CSR data array.
+The sparsity pattern is computed once from the element-vertex lists (unique vertex pairs, each a
+3x3 block); each later assembly is a single bincount of the block values into the CSR data array.
 """
 
 from __future__ import annotations
@@ -16,18 +16,39 @@ class BlockPattern:
     def __init__(self, elements: np.ndarray, n_vertices: int):
         elements = np.asarray(elements, dtype=np.int64)
         m, k = elements.shape
-        dofs = (3 * elements[:, :, None] + np.arange(3)).reshape(m, 3 * k)
-        rows = np.repeat(dofs, 3 * k, axis=1).ravel()
-        cols = np.tile(dofs, (1, 3 * k)).ravel()
-        size = 3 * n_vertices
-        key = rows * size + cols
-        unique, self._slot = np.unique(key, return_inverse=True)
-        self._indices = (unique % size).astype(np.int32)
-        counts = np.bincount(unique // size, minlength=size)
+        rows_v = np.repeat(elements, k, axis=1).ravel()
+        cols_v = np.tile(elements, (1, k)).ravel()
+        unique, pair = np.unique(rows_v * n_vertices + cols_v, return_inverse=True)
+        vi, vj = unique // n_vertices, unique % n_vertices
+        degree = np.bincount(vi, minlength=n_vertices)
+        start = np.concatenate([[0], np.cumsum(degree)])
+        rank = np.arange(len(unique)) - start[vi]
+        # CSR row 3i + r holds, for each neighbour j of i in order, the columns 3j, 3j+1, 3j+2.
+        r = np.arange(3)[:, None]
+        c = np.arange(3)[None, :]
+        pos = (9 * start[vi] + 3 * rank)[:, None, None] + 3 * degree[vi][:, None, None] * r + c
+        # scalar entry (a*3 + r, b*3 + c) of an element block belongs to vertex pair (a, b)
+        within = (3 * np.arange(3)[:, None, None] + np.arange(3)).reshape(3, 1, 3)
+        pair = pair.reshape(m, k, 1, k, 1)
+        self.slots = pos.reshape(-1)[9 * pair + within].reshape(m, 3 * k, 3 * k)
+        self._slot = self.slots.reshape(-1)
+        self._indices = (3 * vj[:, None] + np.arange(3)).astype(np.int32)
+        rowcols = np.repeat(self._indices.reshape(len(unique), 1, 3), 3, axis=1)  # (pairs, r, c)
+        order = np.empty(9 * len(unique), dtype=np.int64)
+        order[pos.ravel()] = np.arange(9 * len(unique))
+        self._indices = rowcols.reshape(-1)[order].astype(np.int32)
+        counts = np.repeat(3 * degree, 3)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        self.shape = (size, size)
+        self.shape = (3 * n_vertices, 3 * n_vertices)
+
+    @property
+    def nnz(self) -> int:
+        return len(self._indices)
+
+    def matrix(self, data: np.ndarray) -> sp.csr_matrix:
+        """The CSR matrix with this pattern and data (nnz,), e.g. accumulated through `slots`."""
+        return sp.csr_matrix((data, self._indices, self._indptr), shape=self.shape)
 
     def assemble(self, blocks: np.ndarray) -> sp.csr_matrix:
         """Sum blocks (m, 3k, 3k) into a CSR matrix with the precomputed pattern."""
-        data = np.bincount(self._slot, weights=blocks.ravel(), minlength=len(self._indices))
-        return sp.csr_matrix((data, self._indices, self._indptr), shape=self.shape)
+        return self.matrix(np.bincount(self._slot, weights=blocks.ravel(), minlength=self.nnz))

@@ -38,8 +38,12 @@ def vf_proximity(x, tris, lo, hi, cell, start, items, radius):
             fn = np.cross(b - a, c - a)
             fn = fn / np.sqrt((fn * fn).sum())
             n = (p - q) / d if d > 1e-12 else fn
-            if abs(n @ fn) < 0.5:
+            side = n @ fn
+            if abs(side) < 0.5:
                 continue  # beside the triangle in its own surface (a neighbour), not a layer above it
+            # push along the face normal: the direction to a closest vertex or edge tilts with any
+            # sideways offset, and a layer lying on another would be driven further sideways
+            n = fn if side > 0 else -fn
             pv.append(i)
             pt.append(k)
             pw.append(np.array([wa, wb, wc]))
