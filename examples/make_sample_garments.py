@@ -9,17 +9,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from efabric.patterns.dxf_write import write_aama_dxf
-from efabric.patterns.samples import Measurements, dress, skirt
+from efabric.patterns.samples import dress, skirt
 from efabric.patterns.seam_file import SeamFile, write_seam_file
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "efabric" / "data" / "garments"
 
 if __name__ == "__main__":
-    # fitted to the default avatar with the cloth 4 mm off the skin: its hip is 15 cm below the
-    # waist and its hull girth there is 1.03 m, so the drafts' 0.20 m and 4 cm hip ease were tight
-    skirt_fit = Measurements(ease_waist=0.04, ease_hip=0.08, waist_to_hip=0.15)
-    dress_fit = Measurements(ease_hip=0.10, ease_bust=0.12, waist_to_hip=0.15)
-    drafts = (("skirt", lambda: skirt(skirt_fit)), ("dress", lambda: dress(dress_fit)))
+    drafts = (("skirt", skirt), ("dress", dress))
     for name, draft in drafts:
         pattern, seams = draft()
         path = write_aama_dxf(pattern, OUT / f"{name}.dxf", style=f"efabric sample {name}")

@@ -49,13 +49,16 @@ def pattern_summary(name: str, pattern, seams, meshes, min_angle: float = 28.0) 
 
 
 def demo_scene(garment: str, duration: float = 8.0) -> Scene:
-    """The demo's scene: the bundled garment on the default female avatar, cotton shirting;
-    one (linearised) Newton iteration per step, and 1/30 s steps once the seams are closed."""
+    """The demo's scene: the bundled garment at 6 cm spacing (about the paper's 403-vertex skirt)
+    on the default female avatar, cotton shirting; one (linearised) Newton iteration per step of
+    1/30 s, 1/15 s once the seams are closed (docs/dressing.md has the measurements)."""
     scene = Scene()
     scene.garment.bundled = garment
+    scene.garment.spacing = 0.06
     scene.simulation.duration = duration
+    scene.simulation.time_step = 1 / 30
     scene.simulation.newton_iterations = 1
-    scene.simulation.drape_time_step = 1 / 30
+    scene.simulation.drape_time_step = 1 / 15
     return scene
 
 

@@ -17,6 +17,7 @@ from efabric.garment.assemble import GarmentCloth
 from efabric.garment.scene import Scene
 from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_gaps
 from efabric.physics.collision.body import BodyCollider
+from efabric.physics.collision.checks import intersecting_triangle_pairs
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.forces.bending import BendingForce
@@ -98,6 +99,7 @@ class Dresser:
         )
         self.draping = not self._joining()
         self._worst_gap: float | None = None
+        self._released = False
         self._build()
         # placement may leave points in the body (bands shorter than the fitted ellipse)
         run.state.x = self.body.project_out(run.state.x)[0]
@@ -176,7 +178,19 @@ class Dresser:
                 close |= self._sewn(gaps)
             if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
                 self._merge(close, dt)
+        elif self.layers is not None:
+            self._release_tangles()
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
+
+    def _release_tangles(self) -> None:
+        """Once the seams are closed, let cloth that was left intersecting (partners pass by each
+        other while open seams are out of self-collision) pass back: the vertices of intersecting
+        triangles are out of self-collision until their triangles no longer cross, so membrane
+        and bending forces can pull the tangle straight."""
+        tangled = intersecting_triangle_pairs(self.run.state.x, self.run.model.triangles)
+        if len(tangled) or self._released:
+            self.layers.ignore(np.unique(self.run.model.triangles[tangled.ravel()]))
+            self._released = bool(len(tangled))
 
     def _sewn(self, gaps: np.ndarray) -> np.ndarray:
         """Pairs sewn shut where they are: once the closing has stalled (the largest gap shrank by

@@ -28,7 +28,7 @@ class Measurements:
     bust: float = 0.92
     waist: float = 0.74
     hip: float = 1.00
-    waist_to_hip: float = 0.20
+    waist_to_hip: float = 0.15  # the default avatar's hip (widest hull girth) is 15 cm below its waist
     skirt_length: float = 0.60  # waist to hem
     shoulder_to_waist: float = 0.42  # neck point at the shoulder to waist, vertically
     dress_length: float = 0.95  # neck point at the shoulder to hem
@@ -38,9 +38,10 @@ class Measurements:
     armhole_depth: float = 0.21  # neck point to underarm, vertically
     front_neck_depth: float = 0.08
     back_neck_depth: float = 0.02
-    ease_bust: float = 0.06
-    ease_waist: float = 0.0  # a snug skirt waistband grips; the dress adds 0.08 (a shift is loose)
-    ease_hip: float = 0.04
+    # ease for cloth resting 4 mm off the skin: 2 pi 4 mm = 2.5 cm of girth already
+    ease_bust: float = 0.12
+    ease_waist: float = 0.04  # the dress adds 0.08 (a shift is loose)
+    ease_hip: float = 0.08
     flare: float = 0.06  # hem wider than the hip per side seam (0 gives a straight skirt)
     waistband_height: float = 0.035
     front_back_offset: float = 0.01  # front quarter wider, back narrower, at every height
