@@ -9,8 +9,10 @@ union of the projected triangles (rasterised), nodes = lobes of the projected ri
 (physics-validation.md section 3.4). During the relaxation the fabric collides with the support
 pedestal (a closed mesh cylinder of the disc's radius whose top lies one contact thickness below
 the specimen, BodyCollider) and with itself (SelfCollider: repulsion force and CCD impulses);
-in the static polish the vertices touching the pedestal slide on its surface (held along its
-normal) and the self-repulsion acts on the pairs found at the relaxed state. The result records
+in the static polish the pedestal is an active set (vertices within its contact band slide on its
+surface, held along its normal; repeated while new vertices reach it) and the self-repulsion acts
+on the pairs found at the relaxed state (where that polish does not converge, it is tried once
+more without contacts). The result records
 how many vertices end up inside the pedestal and how many triangle pairs cross, and falls back to
 the relaxed state where the polish made either worse.
 """
@@ -45,6 +47,7 @@ DISC_DIAMETER = 0.18  # m
 SPECIMEN_DIAMETERS = (0.24, 0.30, 0.36)  # m, Cusick's three sizes; 30 cm is the standard
 PEDESTAL_HEIGHT = 0.30  # m, below the disc: longer than any hanging fold
 MIN_CONTACT_THICKNESS = 1e-3  # m, the collision distance for fabrics thinner than this
+POLISH_ROUNDS = 4  # static solves of the pedestal's active set
 
 
 def pedestal_mesh(radius: float, top: float, height: float = PEDESTAL_HEIGHT, segments: int = 128
@@ -163,6 +166,28 @@ class CusickResult:
         save_figure(fig, path)
 
 
+def _polish_on_pedestal(polish, body: BodyCollider, x: np.ndarray, free: np.ndarray, held: np.ndarray,
+                        thickness: float, forces: list) -> np.ndarray:
+    """Static polish with the pedestal as an active set: vertices within the contact band slide on
+    its surface (held along its normal, pushed out to the thickness); repeated while the polish
+    brings new vertices into the band (at most POLISH_ROUNDS solves)."""
+    touch = np.zeros(len(x), dtype=bool)
+    normals = np.zeros((len(x), 3))
+    for round_ in range(POLISH_ROUNDS):
+        dist, normal = body.signed_distance(x, radius=2.0 * thickness)
+        new = free & ~touch & (dist < CONTACT_BAND * thickness)
+        if round_ > 0 and not new.any():
+            return x
+        x = x.copy()
+        x[new] += np.maximum(thickness - dist[new], 0.0)[:, None] * normal[new]
+        touch |= new
+        normals[new] = normal[new]
+        constraints = fixed_constraints(len(x), held)
+        constraints.slide(np.flatnonzero(touch), normals[touch])
+        x = polish(x, constraints, forces)
+    return x
+
+
 def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,
                 h: float = 0.015, seed: int = 0, perturbation: float = 1e-3, relax_time: float = 1.5,
                 dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0,
@@ -205,19 +230,25 @@ def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_dia
     model = build_cloth_model(p2, tris, material)
     weight = STANDARD_GRAVITY * model.mass.sum()
     terms = [MembraneForce(model), BendingForce(model)]
-    polish = fixed_constraints(model.n_vertices, held)
-    if collisions:  # contacts of the relaxed drape: held on the pedestal's surface, layers kept apart
-        dist, normal = body.signed_distance(state.x, radius=2.0 * thickness)
-        touch = np.flatnonzero((dist < CONTACT_BAND * thickness) & free)
-        polish.slide(touch, normal[touch])
-        layers.begin_step(state.x, state.v, dt, polish)
-        terms.append(layers)
-    try:
-        x = equilibrium(model, terms, state.x, polish, loads=[gravity], force_scale=weight,
-                        what="Cusick drape", max_iter=150)
-        converged = True
-    except SolverDivergence:
-        x, converged = state.x, False
+
+    def polish(start: np.ndarray, constraints: VertexConstraints, forces: list) -> np.ndarray:
+        return equilibrium(model, forces, start, constraints, loads=[gravity], force_scale=weight,
+                           what="Cusick drape", max_iter=150)
+
+    x, converged = state.x, False
+    if collisions:
+        layers.begin_step(state.x, state.v, dt, VertexConstraints.free(model.n_vertices))
+        try:
+            x = _polish_on_pedestal(polish, body, state.x, free, held, thickness, terms + [layers])
+            converged = True
+        except SolverDivergence:
+            pass
+    if not converged:  # without collisions, or where the contacts stall Newton (the fault check decides)
+        try:
+            x = polish(state.x, fixed_constraints(model.n_vertices, held), terms)
+            converged = True
+        except SolverDivergence:
+            x = state.x
     if not np.all(np.isfinite(x)):
         raise SolverDivergence("Cusick drape: non-finite positions")
 
