@@ -104,3 +104,20 @@ def test_stuck_points_survive_renumbering_after_a_seam_merge():
     # the stuck point is held where it touched: the body point under it plus the thickness
     x1, _ = new.end_step(x[:2], x[:2] + [0.0, 0.0, 0.5], np.zeros((2, 3)), DT)
     assert np.allclose(x1[1], [-0.3, 0.1, 0.004], atol=1e-9)
+
+
+def test_project_out_moves_inside_and_too_close_points_to_the_thickness():
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.2)
+    col = BodyCollider(np.array(sphere.vertices), np.array(sphere.faces), thickness=4e-3)
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(200, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    r = rng.uniform(0.12, 0.26, 200)  # deep inside (8 cm) to well outside
+    moved_to, moved = col.project_out(u * r[:, None])
+    radius = np.linalg.norm(moved_to, axis=1)
+    # the faceted sphere's surface lies between its inscribed and circumscribed radii
+    assert np.all(radius[moved] > 0.2 * np.cos(np.radians(4.0)) + 0.99 * 4e-3)
+    assert np.all(moved[r < 0.2 * np.cos(np.radians(4.0)) + 4e-3]) and not moved[r > 0.2 + 4e-3].any()
+    np.testing.assert_allclose(moved_to[~moved], (u * r[:, None])[~moved])  # the others stay
+    # along the outward normal: the direction from the centre is kept
+    np.testing.assert_allclose(moved_to[moved] / radius[moved, None], u[moved], atol=0.05)
