@@ -22,10 +22,14 @@ Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def garmentcode_garment(
-    spec: str | Path, spacing: float = 0.04, min_angle: float = 28.0
+    spec: str | Path, spacing: float = 0.04, min_angle: float = 28.0, lift: float = 0.0
 ) -> tuple[PreparedGarment, dict[str, Placement]]:
     """Pieces, seams and meshes of a GarmentCode specification at `spacing` m, and per piece the
-    explicit placement x3 = A R (x, y, 0) + A t of its panel (A: y up to z up)."""
+    explicit placement x3 = A R (x, y, 0) + A t + (0, 0, lift) of its panel (A: y up to z up).
+
+    GarmentCode puts the front and back panels in planes before and behind the body, shoulder
+    seams at shoulder height, so the seam springs would press the straps onto the body; a lift
+    (0.1 m for the pencil dress on mean_all) lets them meet above the shoulders, then it drops."""
     gc = load_garmentcode(spec)
     pattern, seams = regularise_pattern(gc.pattern, gc.seams, spacing=spacing)
     meshes = {p.name: mesh_piece(p, min_angle, edge_length=spacing) for p in pattern.pieces}
@@ -37,6 +41,6 @@ def garmentcode_garment(
         panel = gc.placements[name]
         t = np.eye(4)
         t[:3, :3] = Y_UP_TO_Z_UP @ panel.matrix()
-        t[:3, 3] = Y_UP_TO_Z_UP @ np.asarray(panel.translation)
+        t[:3, 3] = Y_UP_TO_Z_UP @ np.asarray(panel.translation) + (0.0, 0.0, lift)
         placements[name] = Placement(transform=tuple(map(tuple, t)))
     return PreparedGarment(pattern, seams, meshes), placements
