@@ -58,9 +58,6 @@ def test_drape_coefficient_stable_under_mesh_refinement():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="with pedestal collisions the limpest fabric (feng-l242, c 0.9 cm) "
-                   "drapes to DC 55.5 % at h = 2 cm (49.1 % without, when 17 vertices entered the pedestal): "
-                   "Spearman 0.829 (0.943 without); DC of limp fabrics is not mesh-converged (docs/lab.md)")
 def test_drape_coefficient_grows_with_bending_length():
     fabrics = [f for f in library().values() if f.category == "feng2022"]
     fabrics.sort(key=lambda f: f.bending_length())
