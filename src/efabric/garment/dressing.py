@@ -178,7 +178,7 @@ class Dresser:
                 close |= self._sewn(gaps)
             if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
                 self._merge(close, dt)
-        elif self.layers is not None:
+        elif self.layers is not None and (self._released or run.steps % MERGE_EVERY == 0):
             self._release_tangles()
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
 
@@ -186,7 +186,8 @@ class Dresser:
         """Once the seams are closed, let cloth that was left intersecting (partners pass by each
         other while open seams are out of self-collision) pass back: the vertices of intersecting
         triangles are out of self-collision until their triangles no longer cross, so membrane
-        and bending forces can pull the tangle straight."""
+        and bending forces can pull the tangle straight. Checked every MERGE_EVERY steps, and
+        every step while a tangle is released."""
         tangled = intersecting_triangle_pairs(self.run.state.x, self.run.model.triangles)
         if len(tangled) or self._released:
             self.layers.ignore(np.unique(self.run.model.triangles[tangled.ravel()]))
