@@ -226,17 +226,19 @@ def glb_sizes(name: str, anim: Animation) -> dict:
 
 
 def decode_speed(anim: Animation, repeats: int = 3) -> dict:
+    """Best of `repeats` decodes, in wall and in CPU seconds (a shared machine inflates the wall)."""
     data = wvt.encode(anim, 1e-3, level=9)
-    best = min(_timed(lambda: wvt.decode(data)) for _ in range(repeats))
+    wall, cpu = zip(*(_timed(lambda: wvt.decode(data)) for _ in range(repeats)), strict=True)
     return {"vertices": anim.n_vertices, "frames": anim.n_frames, "codec": wvt.read_header(data).wavelet,
-            "decode_s": best,
-            "frames_per_s": anim.n_frames / best, "bytes": len(data)}
+            "decode_s": min(wall), "decode_cpu_s": min(cpu),
+            "frames_per_s": anim.n_frames / min(wall), "frames_per_cpu_s": anim.n_frames / min(cpu),
+            "bytes": len(data)}
 
 
-def _timed(fn) -> float:
-    t0 = time.perf_counter()
+def _timed(fn) -> tuple[float, float]:
+    t0, c0 = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def main() -> None:
@@ -285,7 +287,8 @@ def main() -> None:
         _table(glb, [("sequence", "sequence", ""), ("plain bytes", "plain_bytes", "d"),
                      ("meshopt bytes", "meshopt_bytes", "d"), ("meshopt / plain", "meshopt_fraction", ".3f")])
     print(f"\nDecode ({speed['codec']} codec): {speed['vertices']} vertices x {speed['frames']} frames in "
-          f"{speed['decode_s'] * 1e3:.1f} ms = {speed['frames_per_s']:.0f} frames/s")
+          f"{speed['decode_s'] * 1e3:.1f} ms wall = {speed['frames_per_s']:.0f} frames/s; "
+          f"{speed['decode_cpu_s'] * 1e3:.1f} ms CPU = {speed['frames_per_cpu_s']:.0f} frames/s")
 
 
 def _table(rows: list[dict], columns: list[tuple[str, str, str]]) -> None:

@@ -49,8 +49,8 @@ def test_drape_coefficient_robust_to_the_perturbation():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="DC is not mesh-converged: feng-l207 gives 52.6/61.3/68.1 % at "
-                   "h = 3/1.5/0.75 cm (docs/lab.md)")
+@pytest.mark.xfail(strict=True, reason="DC is not mesh-converged: feng-l207 gives 53.7/59.6/66.5/67.1/71.0 % "
+                   "at h = 3/1.5/1/0.75/0.5 cm, with 9/7/8/7/9 nodes (docs/lab.md)")
 def test_drape_coefficient_stable_under_mesh_refinement():
     m = library()["feng-l207"].material()
     coarse, fine = (cusick_test(m, h=h).drape_coefficient for h in (0.03, 0.015))
