@@ -17,7 +17,7 @@ import scipy.sparse.linalg as spla
 import triangle
 
 from efabric.lab.specimens import strip_mesh
-from efabric.physics.forces.bending import BendingForce, _angles, mirror_points, plate_law
+from efabric.physics.forces.bending import BendingForce, mirror_points, plate_law
 from efabric.physics.grid import rectangle_mesh, roll_onto_cylinder
 from efabric.physics.material import Material
 from efabric.physics.model import build_cloth_model
@@ -60,7 +60,7 @@ def cylinder_ratio(p: np.ndarray, t: np.ndarray, angle: float, radius: float = 2
     force = BendingForce(model)
     x = roll_onto_cylinder(p - p.mean(axis=0), radius, angle)
     d = np.array([np.cos(angle), np.sin(angle)])
-    kappa = force.curvatures(_angles(x, force.hinges))
+    kappa = force.curvatures(x)
     inner = np.all(force.tri_hinges >= 0, axis=1)
     law = plate_law(MATERIAL)
     area = model.rest_areas()[inner]

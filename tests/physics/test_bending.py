@@ -7,7 +7,7 @@ import pytest
 
 from efabric.errors import MaterialError
 from efabric.lab.specimens import disc_mesh, strip_mesh
-from efabric.physics.forces.bending import BendingForce, _angles, mirror_points, plate_law
+from efabric.physics.forces.bending import BendingForce, mirror_points, plate_law
 from efabric.physics.grid import rectangle_mesh, roll_onto_cylinder
 from efabric.physics.material import Material, PiecewiseLinearCurve
 from efabric.physics.model import build_cloth_model
@@ -128,7 +128,7 @@ def test_cylinder_energy_is_the_plate_energy_on_any_mesh(mesh, tol, angle):
     term = BendingForce(model)
     radius = 0.5
     x = roll_onto_cylinder(verts - verts.mean(axis=0), radius, angle)
-    kappa = term.curvatures(_angles(x, term.hinges))
+    kappa = term.curvatures(x)
     inner = np.all(term.tri_hinges >= 0, axis=1)
     warp = np.arctan2(0.8, 0.6)
     c, s = np.cos(angle - warp), np.sin(angle - warp)

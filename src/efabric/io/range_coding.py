@@ -130,6 +130,16 @@ def _decoder(data):  # pragma: no cover - compiled
     return np.int64(_MASK32), code, np.int64(5)
 
 
+@njit(cache=True, inline="always")
+def _dec_refill(rng, code, pos, data):  # pragma: no cover - compiled
+    """Shift input bytes in while the range is below _TOP."""
+    while rng < _TOP:
+        rng <<= 8
+        code = ((code << 8) | _byte(data, pos)) & _MASK32
+        pos += 1
+    return rng, code, pos
+
+
 @njit(cache=True)
 def _dec_bit(rng, code, pos, data, probs, k):  # pragma: no cover - compiled
     p = probs[k]
@@ -143,10 +153,7 @@ def _dec_bit(rng, code, pos, data, probs, k):  # pragma: no cover - compiled
         rng -= bound
         probs[k] = p - (p >> 5)
         bit = 1
-    while rng < _TOP:
-        rng <<= 8
-        code = ((code << 8) | _byte(data, pos)) & _MASK32
-        pos += 1
+    rng, code, pos = _dec_refill(rng, code, pos, data)
     return rng, code, pos, bit
 
 
@@ -157,10 +164,7 @@ def _dec_direct(rng, code, pos, data):  # pragma: no cover - compiled
     if code >= rng:
         code -= rng
         bit = 1
-    while rng < _TOP:
-        rng <<= 8
-        code = ((code << 8) | _byte(data, pos)) & _MASK32
-        pos += 1
+    rng, code, pos = _dec_refill(rng, code, pos, data)
     return rng, code, pos, bit
 
 

@@ -32,11 +32,8 @@ class BlockPattern:
         pair = pair.reshape(m, k, 1, k, 1)
         self.slots = pos.reshape(-1)[9 * pair + within].reshape(m, 3 * k, 3 * k)
         self._slot = self.slots.reshape(-1)
-        self._indices = (3 * vj[:, None] + np.arange(3)).astype(np.int32)
-        rowcols = np.repeat(self._indices.reshape(len(unique), 1, 3), 3, axis=1)  # (pairs, r, c)
-        order = np.empty(9 * len(unique), dtype=np.int64)
-        order[pos.ravel()] = np.arange(9 * len(unique))
-        self._indices = rowcols.reshape(-1)[order].astype(np.int32)
+        self._indices = np.empty(9 * len(unique), dtype=np.int32)
+        self._indices[pos] = 3 * vj[:, None, None] + c  # entry (r, c) of pair (i, j): column 3j + c
         counts = np.repeat(3 * degree, 3)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.shape = (3 * n_vertices, 3 * n_vertices)

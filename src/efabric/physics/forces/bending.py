@@ -148,16 +148,6 @@ def _gradient_into(x, idx, g):
 
 
 @njit(cache=True)
-def _angles(x, hinges):
-    out = np.empty(len(hinges))
-    g = np.zeros((4, 3))
-    for h in range(len(hinges)):
-        out[h] = _gradient_into(x, hinges[h], g)
-    return out
-
-
-
-@njit(cache=True)
 def _hinge_gradients(x, hinges, grads):
     """Hinge angles (h,) and their gradients into grads (h, 4, 3)."""
     out = np.empty(len(hinges))
@@ -482,8 +472,10 @@ class BendingForce:
         pts = self.clamp_points(t) if callable(self.clamp_points) else self.clamp_points
         return np.asarray(pts, dtype=float).reshape(self.n_ghost, 3)
 
-    def curvatures(self, theta: np.ndarray) -> np.ndarray:
-        """Curvature tensors (m, 3) = (k_11, k_22, k_12) in 1/m from the hinge angles (h,)."""
+    def curvatures(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Curvature tensors (m, 3) = (k_11, k_22, k_12) in 1/m of the triangles at positions x (n, 3)."""
+        xa = np.concatenate([np.asarray(x, dtype=float), self._ghost_positions(t)])
+        theta = _hinge_gradients(xa, self.hinges, np.zeros((len(self.hinges), 4, 3)))
         return _rosette(theta, self.tri_hinges, self.cmap)
 
     def _moments(self, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -500,7 +492,7 @@ class BendingForce:
         xa = np.concatenate([np.asarray(x, dtype=float), self._ghost_positions(t)])
         grads = np.zeros((len(self.hinges), 4, 3))
         theta = _hinge_gradients(xa, self.hinges, grads)
-        kappa = self.curvatures(theta)
+        kappa = _rosette(theta, self.tri_hinges, self.cmap)
         w, moment, tangent = self._moments(kappa)
         energy = float(np.sum(self.area * w))
         forces = np.zeros((self.n, 3))
