@@ -34,6 +34,23 @@ def test_kes_hysteresis_is_twice_the_slip_force():
     assert cv.kes_hysteresis_to_shear_friction(2.0) == pytest.approx(0.980665, rel=1e-12)
 
 
+@pytest.mark.parametrize(("two_hg", "two_hg5", "f0", "f1"), [
+    (2.0, 2.0, 0.980665, 0.0),  # equal widths: a constant slip force
+    (0.5, 1.5, None, None),  # the common case: passes through both widths
+    (0.1, 2.0, 0.0, 0.980665 / np.tan(np.radians(5.0))),  # 2HG5 > 10 2HG: through 2HG5 from zero
+    (1.5, 0.5, 0.980665 / 2, 0.0),  # 2HG5 < 2HG: the mean, constant
+])
+def test_kes_hysteresis_pair_gives_the_slip_force_law(two_hg, two_hg5, f0, f1):
+    got = cv.kes_hysteresis_to_friction_law(two_hg, two_hg5)
+    assert min(got) >= 0
+    if f0 is None:
+        for angle, width in ((0.5, two_hg), (5.0, two_hg5)):
+            force = got[0] + got[1] * np.tan(np.radians(angle))
+            assert force == pytest.approx(cv.kes_hysteresis_to_shear_friction(width), rel=1e-12)
+    else:
+        assert got == pytest.approx((f0, f1), rel=1e-12)
+
+
 def test_fast_shear_rigidity_matches_bias_derivation():
     # A bias strip under 5 gf/cm with G12h >> E: G = T / (4 eps) (section 2.1) ~ 123 / EB5.
     t5 = cv.gf_per_cm_to_n_per_m(5.0)

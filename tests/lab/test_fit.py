@@ -72,6 +72,17 @@ def test_hysteresis_recovered_from_measured_2hg():
     assert abs(r.rows[0]["relative_residual"]) < 2e-3
 
 
+def test_growing_hysteresis_recovered_from_2hg_and_2hg5():
+    truth = get_fabric("suiting-wool-plain").material(shear_friction=0.25, shear_friction_growth=5.0)
+    r = shear_test(truth, steps=10)
+    start = dataclasses.replace(truth, shear_friction=0.0, shear_friction_growth=0.0)
+    measured = {"kes": {"2HG": r.two_hg_gf_cm, "2HG5": r.two_hg5_gf_cm}}
+    fit = fit_material(start, targets_from_measured(measured))
+    assert fit.material.shear_friction == pytest.approx(0.25, rel=0.02)
+    assert fit.material.shear_friction_growth == pytest.approx(5.0, rel=0.02)
+    assert max(abs(row["relative_residual"]) for row in fit.rows) < 2e-3
+
+
 def _write(path, kind, x_name, y_name, x, y):
     write_curve(path, kind, x_name, y_name, np.asarray(x), np.asarray(y))
     return read_curve(path)

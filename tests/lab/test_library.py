@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -107,7 +108,10 @@ def test_kes_hysteresis_gives_the_shear_friction():
     assert m.shear_friction == pytest.approx(0.5 * 1.15 * 0.980665, rel=1e-9)
     both = fabric_from_dict({"name": "f", "measured": {"kes": {"W": 20.0, "B_warp": 0.1, "B_weft": 0.1,
                                                                 "2HG": 0.6, "2HG5": 1.4}}})
-    assert both.values["shear_friction"] == pytest.approx(cv.kes_hysteresis_to_shear_friction(0.6))
+    f0, f1 = both.values["shear_friction"], both.values["shear_friction_growth"]
+    for angle, width in ((0.5, 0.6), (5.0, 1.4)):
+        force = f0 + f1 * np.tan(np.radians(angle))
+        assert force == pytest.approx(cv.kes_hysteresis_to_shear_friction(width))
     assert get_fabric("denim-cotton-heavy").material().shear_friction == 0.0
 
 

@@ -66,6 +66,16 @@ def test_friction_loop_matches_the_jenkins_element():
     assert free.two_hg_gf_cm == 0.0 and len(free.loop_angle_deg) == 0
 
 
+def test_growing_slip_force_gives_the_measured_2hg_and_2hg5():
+    # KES widths 2HG 0.6 and 2HG5 1.4 gf/cm: F = F0 + F1 |gamma| through 2HG / 2 at 0.5 deg, 2HG5 / 2 at 5 deg
+    f0, f1 = cv.kes_hysteresis_to_friction_law(0.6, 1.4)
+    elastic = get_fabric("suiting-wool-plain").material(shear_friction=0.0)
+    r = shear_test(dataclasses.replace(elastic, shear_friction=f0, shear_friction_growth=f1), steps=8)
+    assert r.two_hg_gf_cm == pytest.approx(0.6, rel=0.02)
+    assert r.two_hg5_gf_cm == pytest.approx(1.4, rel=0.02)
+    assert r.G_kes_gf_cm_deg == pytest.approx(shear_test(elastic, steps=8).G_kes_gf_cm_deg, rel=0.05)
+
+
 def test_friction_element_energy_is_its_force_potential():
     # tau = d psi / d gamma across stick and slip (a central difference straddles the kinks)
     gamma = np.linspace(-0.01, 0.01, 41)
@@ -77,8 +87,29 @@ def test_friction_element_energy_is_its_force_potential():
     assert np.all(np.abs(tau) <= 0.5 + 1e-12) and set(np.unique(tangent)) == {0.0, 0.5 / STICK_STRAIN}
 
 
-def test_friction_force_is_the_energy_gradient_with_its_jacobian():
-    m = get_fabric("suiting-wool-plain").material(shear_friction=0.5)
+@pytest.mark.parametrize("limit", [0.3, 0.0])
+@pytest.mark.parametrize("slip", [-0.03, 0.0, 0.02])
+def test_growing_slip_force_is_continuous_with_its_potential_and_tangent(limit, slip):
+    # F = F0 + F1 |gamma| with F1 = 8 N/m per unit shear: stick range [lo, hi], then |tau| = F(gamma)
+    gamma = np.linspace(-0.15, 0.15, 601) + 1.3e-5
+    args = (np.full_like(gamma, slip), np.full_like(gamma, limit), 8.0)
+    tau, tangent, psi = jenkins_law(gamma, *args)
+    h = 1e-7
+    plus, minus = jenkins_law(gamma + h, *args), jenkins_law(gamma - h, *args)
+    assert np.allclose((plus[2] - minus[2]) / (2 * h), tau, atol=1e-5)
+    smooth = np.abs(np.diff(tangent, prepend=tangent[0])) == 0  # away from the two kinks
+    assert np.allclose(((plus[0] - minus[0]) / (2 * h))[smooth], tangent[smooth], rtol=1e-5, atol=1e-6)
+    assert np.all(np.abs(tau) <= limit + 8.0 * np.abs(gamma) + 1e-12)
+    sticking = np.abs(tau) < 0.999 * (limit + 8.0 * np.abs(gamma))
+    k = (limit + 8.0 * np.tan(np.radians(0.5))) / STICK_STRAIN
+    assert np.allclose(tau[sticking], k * (gamma - slip)[sticking])
+    assert sticking.sum() >= (0 if limit == slip == 0 else 2)  # F(0) = 0 and s = 0: no stick range
+    assert np.all(np.abs(np.diff(tau)) < 0.2)  # no jump where stick meets slip
+
+
+@pytest.mark.parametrize("growth", [0.0, 6.0])
+def test_friction_force_is_the_energy_gradient_with_its_jacobian(growth):
+    m = get_fabric("suiting-wool-plain").material(shear_friction=0.5, shear_friction_growth=growth)
     p2, tris = rectangle_mesh(0.02, 0.01, 3, 2)
     model = build_cloth_model(p2, tris, m, warp=(0.6, 0.8))
     rng = np.random.default_rng(1)

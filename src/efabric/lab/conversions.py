@@ -52,6 +52,22 @@ def kes_hysteresis_to_shear_friction(two_hg: float) -> float:
     return 0.5 * gf_per_cm_to_n_per_m(two_hg)
 
 
+def kes_hysteresis_to_friction_law(two_hg: float, two_hg5: float) -> tuple[float, float]:
+    """KES 2HG and 2HG5, gf/cm, to the slip force law F = F0 + F1 |gamma|: (F0 N/m, F1 N/m per unit shear).
+
+    F passes through 2HG / 2 at tan 0.5 deg and 2HG5 / 2 at tan 5 deg; where 2HG5 < 2HG the force
+    is taken constant (the mean), and where 2HG5 > 10 2HG (F0 would be negative) F0 = 0.
+    """
+    g1, g2 = np.tan(np.radians([0.5, 5.0]))
+    f1, f2 = kes_hysteresis_to_shear_friction(two_hg), kes_hysteresis_to_shear_friction(two_hg5)
+    if f2 <= f1:
+        return 0.5 * (f1 + f2), 0.0
+    growth = (f2 - f1) / (g2 - g1)
+    if f1 - growth * g1 < 0:
+        return 0.0, f2 / g2
+    return f1 - growth * g1, growth
+
+
 def shear_friction_to_kes_hysteresis(force: float) -> float:
     """Slip force F of the shear friction element, N/m, to the loop width 2HG = 2 F in gf/cm."""
     return n_per_m_to_gf_per_cm(2.0 * force)

@@ -5,8 +5,8 @@ Each measured quantity is reproduced by one rig and steered mainly by one parame
 bending rigidity in that direction, EB5 and KES G -> shear, E100 and EMT -> stretch, KES B ->
 bending). The fit solves each quantity for its parameter with scipy.optimize.root_scalar
 (secant on the logarithm), in the order stretch, shear, bending, repeating the sweep until every
-residual is below `rtol` (the couplings, e.g. EB5 on E1/E2, are weak). KES 2HG (or 2HG5)
-steers the shear friction element.
+residual is below `rtol` (the couplings, e.g. EB5 on E1/E2, are weak). KES 2HG steers the
+shear friction element's slip force and 2HG5 its growth with shear (one of them alone: the force).
 
 A measured curve steers either its axis's piecewise-linear curve (tensile warp/weft ->
 curve_warp/curve_weft, KES-FB1 shear -> curve_shear, KES-FB2 -> moment_*), with nodes at the
@@ -68,6 +68,27 @@ def _kes_bending(direction: str) -> Callable[[Material], float]:
         pure_bending_test(m, DIRECTION_DEG[direction], curvatures=curv).bending_rigidity_N_m)
 
 
+def _hysteresis_targets(kes: dict[str, float]) -> list[Target]:
+    """2HG steers the slip force F0 and 2HG5 its growth F1; one width alone steers a constant F0."""
+    widths = {k: kes[k] for k in ("2HG", "2HG5") if k in kes}
+    if len(widths) == 2:
+        start = dict(zip(("shear_friction", "shear_friction_growth"),
+                         cv.kes_hysteresis_to_friction_law(widths["2HG"], widths["2HG5"]), strict=True))
+        # the growth's secant needs a positive start even where the law is flat
+        start["shear_friction_growth"] = max(start["shear_friction_growth"], 0.1 * start["shear_friction"])
+        params = {"2HG": "shear_friction", "2HG5": "shear_friction_growth"}
+    else:
+        key = next(iter(widths), None)
+        if key is None:
+            return []
+        start = {"shear_friction": cv.kes_hysteresis_to_shear_friction(widths[key])}
+        params = {key: "shear_friction"}
+    fields = {"2HG": "two_hg_gf_cm", "2HG5": "two_hg5_gf_cm"}
+    return [Target(f"kes.{k}", widths[k], "gf/cm", p,
+                   lambda m, f=fields[k]: getattr(shear_test(m, steps=10), f), start[p])
+            for k, p in params.items()]
+
+
 def targets_from_measured(measured: dict[str, dict[str, float]]) -> list[Target]:
     """Fit targets from [measured.fast] (c_* mm, EB5 and E100_* %) and [measured.kes] (B_*, G, EMT_*)."""
     out: list[Target] = []
@@ -85,12 +106,7 @@ def targets_from_measured(measured: dict[str, dict[str, float]]) -> list[Target]
     if "G" in kes:
         out.append(Target("kes.G", kes["G"], "gf/cm/deg", "shear",
                           lambda m: shear_test(m, steps=10).G_kes_gf_cm_deg))
-    hg = next((k for k in ("2HG", "2HG5") if k in kes), None)
-    if hg is not None:
-        field = "two_hg_gf_cm" if hg == "2HG" else "two_hg5_gf_cm"
-        out.append(Target(f"kes.{hg}", kes[hg], "gf/cm", "shear_friction",
-                          lambda m: getattr(shear_test(m, steps=10), field),
-                          cv.kes_hysteresis_to_shear_friction(kes[hg])))
+    out += _hysteresis_targets(kes)
     for d in ("warp", "weft", "bias"):
         if f"c_{d}" in fast:
             out.append(Target(f"fast.c_{d}", fast[f"c_{d}"], "mm", f"bending_{d}", _bending_length_mm(d)))

@@ -32,7 +32,7 @@ MATERIAL_KEYS = (
     "areal_density", "thickness", "stretch_warp", "stretch_weft", "shear", "poisson_warp_weft",
     "bending_warp", "bending_weft", "bending_bias",
 )
-OPTIONAL_KEYS = ("shear_friction",)  # Material fields taken only where measured (absent: no friction)
+OPTIONAL_KEYS = ("shear_friction", "shear_friction_growth")  # Material fields taken only where measured
 DIRECTIONS = ("warp", "weft", "bias")
 KES_FORCE_MAX = cv.gf_per_cm_to_n_per_m(500.0)  # KES-FB1 maximum load F_m, N/m
 KES_SHEAR_TENSION = cv.gf_per_cm_to_n_per_m(10.0)  # KES-FB1 shear clamp tension, N/m
@@ -95,10 +95,12 @@ def _from_kes(kes: dict[str, float]) -> dict[str, float]:
         # The instrument's force includes the clamp tension's share, F = (G12 h + T) tan(phi)
         # (lab/shear.py), so the membrane modulus is the converted slope minus T.
         out["shear"] = cv.kes_shear_to_si(kes["G"]) - KES_SHEAR_TENSION
-    # One friction element gives 2HG = 2HG5 (physics/forces/hysteresis.py); 2HG wins if both are given.
-    for key in ("2HG5", "2HG"):
-        if key in kes:
-            out["shear_friction"] = cv.kes_hysteresis_to_shear_friction(kes[key])
+    # Both widths give the slip force and its growth (physics/forces/hysteresis.py); one alone, a constant.
+    if "2HG" in kes and "2HG5" in kes:
+        out["shear_friction"], out["shear_friction_growth"] = cv.kes_hysteresis_to_friction_law(
+            kes["2HG"], kes["2HG5"])
+    elif "2HG" in kes or "2HG5" in kes:
+        out["shear_friction"] = cv.kes_hysteresis_to_shear_friction(kes.get("2HG", kes.get("2HG5")))
     for d in ("warp", "weft"):
         if f"B_{d}" in kes:
             out[f"bending_{d}"] = cv.kes_bending_to_si(kes[f"B_{d}"])

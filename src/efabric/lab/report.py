@@ -70,7 +70,7 @@ def run_rigs(fabric: Fabric, folder: Path, cusick_h: float = 0.015
     rows.append(_row("KES-FB1 G (incl. tension)", r.G_kes_gf_cm_deg, ref, "gf/cm/deg",
                      "measured" if measured is not None else "input G12h + T"))
     for key, sim in (("2HG", r.two_hg_gf_cm), ("2HG5", r.two_hg5_gf_cm)):
-        if key in kes_m or m.shear_friction > 0:
+        if key in kes_m or m.has_shear_friction:
             rows.append(_row(f"KES-FB1 {key}", sim, kes_m.get(key), "gf/cm",
                              "measured" if key in kes_m else "-"))
     r.plot(str(folder / "shear.png"))

@@ -154,7 +154,7 @@ def _sweep(spec: ShearSpecimen, terms: list, friction: ShearFrictionForce | None
 def shear_forces(material: Material, angles_deg: np.ndarray, angle_deg: float = 0.0) -> np.ndarray:
     """Shear force per unit length (N/m) on first loading to the increasing angles (deg)."""
     spec = shear_specimen(material, angle_deg)
-    friction = ShearFrictionForce(spec.model) if material.shear_friction > 0 else None
+    friction = ShearFrictionForce(spec.model) if material.has_shear_friction else None
     terms = [MembraneForce(spec.model)] + ([] if friction is None else [friction])
     return _sweep(spec, terms, friction, np.asarray(angles_deg, dtype=float))
 
@@ -169,7 +169,7 @@ def shear_test(material: Material, angle_deg: float = 0.0, *, nx: int = 16, ny: 
     """
     spec = shear_specimen(material, angle_deg, nx, ny)
     membrane = MembraneForce(spec.model)
-    friction = ShearFrictionForce(spec.model) if material.shear_friction > 0 else None
+    friction = ShearFrictionForce(spec.model) if material.has_shear_friction else None
     terms = [membrane] if friction is None else [membrane, friction]
     half = np.linspace(0.0, MAX_ANGLE_DEG, steps + 1)
     path = half if friction is None else np.concatenate(

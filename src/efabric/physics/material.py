@@ -89,7 +89,8 @@ class Material:
     damping_mass: float = 0.0  # w_d / m, 1/s (mass-proportional damping)
     damping_strain: float = 0.0  # s (stiffness-proportional strain-rate damping)
     friction: float = 0.3  # Coulomb coefficient against bodies
-    shear_friction: float = 0.0  # slip force of the yarn-friction shear element, N/m (0: none)
+    shear_friction: float = 0.0  # slip force of the yarn-friction shear element at zero shear, N/m (0: none)
+    shear_friction_growth: float = 0.0  # its growth with |engineering shear|, N/m per unit shear
     curve_warp: PiecewiseLinearCurve | None = None  # stress (N/m) vs strain
     curve_weft: PiecewiseLinearCurve | None = None
     curve_shear: PiecewiseLinearCurve | None = None  # shear force (N/m) vs engineering gamma
@@ -115,8 +116,14 @@ class Material:
         nu21 = self.poisson_warp_weft * self.stretch_weft / self.stretch_warp
         if not (0 <= self.poisson_warp_weft and self.poisson_warp_weft * nu21 < 1):
             raise MaterialError("Poisson ratios need 0 <= nu12 and nu12*nu21 < 1", item=self.name)
-        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0 or self.shear_friction < 0:
+        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0 or self.shear_friction < 0 \
+                or self.shear_friction_growth < 0:
             raise MaterialError("damping and friction must not be negative", item=self.name)
+
+    @property
+    def has_shear_friction(self) -> bool:
+        """Whether the yarn-friction shear element (physics/forces/hysteresis.py) is present."""
+        return self.shear_friction > 0 or self.shear_friction_growth > 0
 
     @property
     def poisson_weft_warp(self) -> float:
