@@ -165,6 +165,29 @@ def test_clockwise_panel_is_reversed_and_stitch_ranges_follow(tmp_path):
     assert np.allclose(a.outline[ia[-1]], [0.0, 1.0]) and np.allclose(b.outline[ib[-1]], [1.0, 0.0])
 
 
+@pytest.mark.parametrize("flag", [None, "right_wrong"])
+def test_stitch_pairs_end_to_start_unless_right_wrong(tmp_path, flag):
+    # GarmentCode's mesher reverses the first edge's vertex range unless the stitch's third entry
+    # is "right_wrong": by default the end of the first edge meets the start of the second
+    b = square()
+    b["vertices"] = [[x + 200, y] for x, y in b["vertices"]]
+    stitch = [{"panel": "a", "edge": 1}, {"panel": "b", "edge": 3}] + ([flag] if flag else [])
+    spec = load_garmentcode(spec_file(tmp_path, {"a": square(), "b": b}, [stitch]))
+    seam = spec.seams[0]
+    pa, pb = spec.pattern.piece("a"), spec.pattern.piece("b")
+    ia, ib = np.asarray(seam.a.indices(len(pa.outline))), np.asarray(seam.b.indices(len(pb.outline)))
+    # a's edge 1 runs (1, 0) -> (1, 1); b's edge 3 runs (2, 1) -> (2, 0)
+    assert np.allclose(pa.outline[ia[[0, -1]]], [[1.0, 0.0], [1.0, 1.0]])
+    partners = [[2.0, 0.0], [2.0, 1.0]] if flag is None else [[2.0, 1.0], [2.0, 0.0]]
+    assert np.allclose(pb.outline[ib[[0, -1]]], partners)
+
+
+def test_unknown_stitch_flag_is_an_error(tmp_path):
+    stitch = [{"panel": "p", "edge": 0}, {"panel": "p", "edge": 2}, "inside_out"]
+    with pytest.raises(PatternError, match=r"spec\.json: stitch 0: unknown stitch flag 'inside_out'"):
+        read_garmentcode(spec_file(tmp_path, {"p": square()}, [stitch]))
+
+
 def test_placement(tmp_path):
     panel = square()
     panel["translation"], panel["rotation"] = [10, 20, 30], [0, 90, 0]

@@ -23,6 +23,7 @@ from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.validate import check_outline
 
 DENSE = 256  # samples per curved edge before resampling by arc length
+RIGHT_WRONG = "right_wrong"  # a stitch's optional third entry: start meets start
 
 
 @dataclass(frozen=True)
@@ -217,7 +218,7 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
     dense = {name: _panel_edges(name, panel, absolute, scale, path) for name, panel in panels.items()}
     counts = {name: [segments_needed(d, chord_tolerance) for d in ds] for name, ds in dense.items()}
     pairs = [_stitch_ends(s, k, dense, path) for k, s in enumerate(stitches)]
-    for (pa, ea), (pb, eb) in pairs:
+    for (pa, ea), (pb, eb), _ in pairs:
         counts[pa][ea] = counts[pb][eb] = max(counts[pa][ea], counts[pb][eb])
 
     pattern = Pattern(source=str(path), units="cm" if per_m == 100 else f"1/{per_m:g} m")
@@ -242,11 +243,13 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
             _vector3(panel, "rotation", name, path),
         )
     seams = []
-    for (pa, ea), (pb, eb) in pairs:
+    for (pa, ea), (pb, eb), right_wrong in pairs:
         rb = edges[pb][eb]
-        # GarmentCode's default: the end of the first edge meets the start of the second
-        reverse_b = BoundaryRange(pb, rb.end, rb.start, -rb.direction)
-        seams.append(Seam(edges[pa][ea], reverse_b, name=f"{pa}.{ea}-{pb}.{eb}"))
+        # GarmentCode's default joins the right sides of the fabric: the end of the first edge
+        # meets the start of the second; a "right_wrong" stitch joins start to start
+        if not right_wrong:
+            rb = BoundaryRange(pb, rb.end, rb.start, -rb.direction)
+        seams.append(Seam(edges[pa][ea], rb, name=f"{pa}.{ea}-{pb}.{eb}"))
     return GarmentSpec(
         pattern=pattern,
         seams=seams,
@@ -270,21 +273,25 @@ def _vector3(panel: dict, key: str, name: str, path) -> tuple[float, float, floa
     return x, y, z
 
 
-def _stitch_ends(stitch, k: int, dense: dict, path) -> tuple[tuple[str, int], tuple[str, int]]:
+def _stitch_ends(stitch, k: int, dense: dict, path) -> tuple[tuple[str, int], tuple[str, int], bool]:
+    """The two (panel, edge) sides of a stitch and whether it is "right_wrong" (a third entry)."""
+    item = f"stitch {k}"
+    flip = isinstance(stitch, list) and len(stitch) == 3 and isinstance(stitch[2], str)
+    if flip and stitch[2] != RIGHT_WRONG:
+        raise PatternError(f"unknown stitch flag {stitch[2]!r} (GarmentCode knows {RIGHT_WRONG!r})",
+                           path=path, item=item)
     try:
-        ends = [(str(side["panel"]), int(side["edge"])) for side in stitch]
+        ends = [(str(side["panel"]), int(side["edge"])) for side in (stitch[:2] if flip else stitch)]
     except (KeyError, TypeError, ValueError) as exc:
-        raise PatternError(f"malformed stitch ({exc})", path=path, item=f"stitch {k}") from None
+        raise PatternError(f"malformed stitch ({exc})", path=path, item=item) from None
     if len(ends) != 2:
-        raise PatternError(
-            f"a stitch joins two edges, this one has {len(ends)}", path=path, item=f"stitch {k}"
-        )
+        raise PatternError(f"a stitch joins two edges, this one has {len(ends)}", path=path, item=item)
     for panel, edge in ends:
         if panel not in dense:
-            raise PatternError(f"no panel named {panel!r}", path=path, item=f"stitch {k}")
+            raise PatternError(f"no panel named {panel!r}", path=path, item=item)
         if not 0 <= edge < len(dense[panel]):
-            raise PatternError(f"panel {panel!r} has no edge {edge}", path=path, item=f"stitch {k}")
-    return ends[0], ends[1]
+            raise PatternError(f"panel {panel!r} has no edge {edge}", path=path, item=item)
+    return ends[0], ends[1], flip
 
 
 def read_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> tuple[Pattern, list[Seam]]:
