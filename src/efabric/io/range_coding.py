@@ -36,6 +36,7 @@ _R_MAG = _R_SIGN + 3
 _R_ESC = _R_MAG + 3 * _K
 _R_SIZE = _R_ESC + _ESC
 _HALF = 1 << 10
+_PAD = 8  # zero bytes after the input
 _TOP = 1 << 24
 _MASK32 = 0xFFFFFFFF
 
@@ -116,31 +117,37 @@ def _capacity(values):  # pragma: no cover - compiled
     return int(bits / 8) + 64
 
 
-@njit(cache=True)
-def _byte(data, pos):  # pragma: no cover - compiled
-    """Input byte at pos; reading past the end gives zeros."""
-    return np.int64(data[pos]) if pos < len(data) else np.int64(0)
+def _padded(data: bytes) -> np.ndarray:
+    """The input bytes followed by _PAD zeros, which the decoder reads in place of anything past the end."""
+    return np.frombuffer(bytes(data) + bytes(_PAD), np.uint8)
 
 
 @njit(cache=True)
 def _decoder(data):  # pragma: no cover - compiled
     code = np.int64(0)
     for pos in range(5):
-        code = ((code << 8) | _byte(data, pos)) & _MASK32
+        code = ((code << 8) | np.int64(data[min(pos, len(data) - 1)])) & _MASK32
     return np.int64(_MASK32), code, np.int64(5)
+
+
+@njit(cache=True)
+def _read_all(pos, data):  # pragma: no cover - compiled
+    """Whether a decoder that ended at pos stayed within the real bytes (plus the 5 it reads ahead)."""
+    return pos <= len(data) - _PAD + 5
 
 
 @njit(cache=True, inline="always")
 def _dec_refill(rng, code, pos, data):  # pragma: no cover - compiled
-    """Shift input bytes in while the range is below _TOP."""
+    """Shift one input byte in when the range is below _TOP (one decision never needs two: the range
+    stays above 2^24 31 / 2048 > 2^16). data ends in _PAD zero bytes; reading past them gives zeros."""
     while rng < _TOP:
         rng <<= 8
-        code = ((code << 8) | _byte(data, pos)) & _MASK32
+        code = ((code << 8) | np.int64(data[pos] if pos < len(data) else 0)) & _MASK32
         pos += 1
     return rng, code, pos
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dec_bit(rng, code, pos, data, probs, k):  # pragma: no cover - compiled
     p = probs[k]
     bound = (rng >> 11) * p
@@ -157,7 +164,7 @@ def _dec_bit(rng, code, pos, data, probs, k):  # pragma: no cover - compiled
     return rng, code, pos, bit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dec_direct(rng, code, pos, data):  # pragma: no cover - compiled
     rng >>= 1
     bit = 0
@@ -202,7 +209,7 @@ def _enc_nonzero(low, rng, cache, pending, pos, buf, probs, sign, mag, esc, valu
     return low, rng, cache, pending, pos
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dec_int(rng, code, pos, data, probs, zero, sign, mag, esc):  # pragma: no cover - compiled
     """Inverse of _enc_int: (range, code, pos, value, damaged)."""
     rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs, zero)
@@ -211,7 +218,7 @@ def _dec_int(rng, code, pos, data, probs, zero, sign, mag, esc):  # pragma: no c
     return _dec_nonzero(rng, code, pos, data, probs, sign, mag, esc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dec_nonzero(rng, code, pos, data, probs, sign, mag, esc):  # pragma: no cover - compiled
     """Inverse of _enc_nonzero: (range, code, pos, value, damaged); an escape prefix longer than 62
     is damage."""
@@ -239,7 +246,7 @@ def _dec_nonzero(rng, code, pos, data, probs, sign, mag, esc):  # pragma: no cov
     return rng, code, pos, -(m + 1) if negative else m + 1, False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _vertex_context(prev, cur, v, a, b):  # pragma: no cover - compiled
     """Activity bucket of vertex v: its magnitudes one sample earlier and its predictors' in this one."""
     act = 0
@@ -248,7 +255,7 @@ def _vertex_context(prev, cur, v, a, b):  # pragma: no cover - compiled
     return _ACT[min(act, 31)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _band_context(prev, cur, v, a, b, i):  # pragma: no cover - compiled
     """Activity bucket and sign context of coordinate i of vertex v from decoded magnitudes around it."""
     act = 2 * abs(prev[v, i]) + abs(cur[a, i]) + abs(cur[b, i]) + (abs(cur[v, i - 1]) if i else 0)
@@ -296,12 +303,26 @@ def _encode_band(res, order, a, b, vertex_flags):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _ranked(order, a, b, c):  # pragma: no cover - compiled
+    """Predictors renumbered by decoding rank (rank n: no predictor), so that per-vertex state is read
+    sequentially."""
+    n = len(order)
+    rank = np.empty(n + 1, np.int64)
+    rank[n] = n
+    for k in range(n):
+        rank[order[k]] = k
+    return rank[a[order]], rank[b[order]], rank[c[order]]
+
+
+@njit(cache=True, nogil=True)
 def _decode_band(data, length, order, a, b, c, spatial, temporal, vertex_flags, step, ints,
                  floats):  # pragma: no cover - compiled
     """Decode residuals, undo the temporal difference (when temporal) and the parallelogram prediction
     (when spatial) frame by frame, into ints (length, n, 3) when it is not empty, else into floats
-    (length, 3 n) scaled by step. Returns False for a damaged stream."""
+    (length, 3 n) scaled by step. Returns False for a damaged stream. Per-vertex state is kept in
+    decoding order."""
     n = len(order)
+    ra, rb, rc = _ranked(order, a, b, c)
     probs = np.full(_B_SIZE, _HALF, np.int64)
     rng, code, pos = _decoder(data)
     prev = np.zeros((n + 1, 3), np.int64)
@@ -310,17 +331,17 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, vertex_flags, 
     last = np.zeros((n, 3), np.int64)  # the previous sample's undifferenced residuals
     keep = ints.size > 0
     for j in range(length):
-        for v in order:
-            av, bv, cv = a[v], b[v], c[v]
+        for k in range(n):
+            v, av, bv, cv = order[k], ra[k], rb[k], rc[k]
             nonzero = 1
             if vertex_flags:
                 rng, code, pos, nonzero = _dec_bit(rng, code, pos, data, probs,
-                                                   _B_VERTEX + _vertex_context(prev, cur, v, av, bv))
+                                                   _B_VERTEX + _vertex_context(prev, cur, k, av, bv))
             nz = 0
             for i in range(3):
                 r = np.int64(0)
                 if nonzero:
-                    ctx, sctx = _band_context(prev, cur, v, av, bv, i)
+                    ctx, sctx = _band_context(prev, cur, k, av, bv, i)
                     zero, sign, mag = _B_ZERO + 9 * ctx + 3 * i + nz, _B_SIGN + sctx, _B_MAG + _K * ctx
                     if vertex_flags and i == 2 and nz == 0:
                         rng, code, pos, r, damaged = _dec_nonzero(rng, code, pos, data, probs, sign, mag,
@@ -331,18 +352,18 @@ def _decode_band(data, length, order, a, b, c, spatial, temporal, vertex_flags, 
                     if damaged:
                         return False
                     nz += 1 if r != 0 and vertex_flags else 0
-                cur[v, i] = r
+                cur[k, i] = r
                 if temporal:
-                    r += last[v, i]
-                    last[v, i] = r
+                    r += last[k, i]
+                    last[k, i] = r
                 q = r + work[av, i] + work[bv, i] - work[cv, i] if spatial else r
-                work[v, i] = q
+                work[k, i] = q
                 if keep:
                     ints[j, v, i] = q
                 else:
                     floats[j, 3 * v + i] = np.float32(q) * step
         prev, cur = cur, prev
-    return pos <= len(data) + 5
+    return _read_all(pos, data)
 
 
 def encode_band(res: np.ndarray, pred: Predictors, vertex_flags: bool) -> bytes:
@@ -354,14 +375,14 @@ def encode_band(res: np.ndarray, pred: Predictors, vertex_flags: bool) -> bytes:
 
 
 def decode_band(data: bytes, length: int, pred: Predictors, spatial: bool, temporal: bool,
-                vertex_flags: bool, step: float | None) -> np.ndarray | None:
+                vertex_flags: bool, step: float | None, out: np.ndarray | None = None) -> np.ndarray | None:
     """Inverse of encode_band plus the predictions (the temporal difference, then the parallelogram):
-    integers (length, n, 3), or with a step the dequantised values (length, 3 n) float32; None when the
-    stream is damaged."""
+    integers (length, n, 3), or with a step the dequantised values (length, 3 n) float32, written into
+    out when given; None when the stream is damaged."""
     n = len(pred.order)
     ints = np.empty((0, 0, 0) if step else (length, n, 3), np.int64)
-    floats = np.empty((length, 3 * n) if step else (0, 0), np.float32)
-    ok = _decode_band(np.frombuffer(data, np.uint8), length, pred.order, pred.a, pred.b, pred.c, spatial,
+    floats = np.empty((length, 3 * n) if step else (0, 0), np.float32) if out is None else out
+    ok = _decode_band(_padded(data), length, pred.order, pred.a, pred.b, pred.c, spatial,
                       temporal, vertex_flags, np.float32(step or 0.0), ints, floats)
     if not ok:
         return None
@@ -399,7 +420,7 @@ def _encode_corrections(miss, values, order, a, b):  # pragma: no cover - compil
     return _finish(low, cache, pending, pos, buf)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _decode_corrections(data, frames, order, a, b, count, flat, values):  # pragma: no cover - compiled
     """Fill flat (frame-major index f n + v) and values (count, 3); False when the stream is damaged
     or holds a different number of corrections."""
@@ -428,7 +449,7 @@ def _decode_corrections(data, frames, order, a, b, count, flat, values):  # prag
                 flat[k] = f * n + v
                 k += 1
         was, now = now, was
-    return k == count and pos <= len(data) + 5
+    return k == count and _read_all(pos, data)
 
 
 def encode_corrections(flat: np.ndarray, values: np.ndarray, frames: int, pred: Predictors) -> bytes:
@@ -449,7 +470,7 @@ def decode_corrections(data: bytes, frames: int, count: int,
     """Inverse of encode_corrections: (flat indices increasing, values (count, 3)); None when damaged."""
     flat = np.zeros(count, np.int64)
     values = np.zeros((count, 3), np.int64)
-    if not _decode_corrections(np.frombuffer(data, np.uint8), frames, pred.order, pred.a, pred.b, count,
+    if not _decode_corrections(_padded(data), frames, pred.order, pred.a, pred.b, count,
                                flat, values):
         return None
     sort = np.argsort(flat, kind="stable")

@@ -17,9 +17,11 @@ import math
 import struct
 import warnings
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numba
 import numpy as np
 import pywt
 import zstandard
@@ -32,6 +34,7 @@ from efabric.io.outputs import atomic_file
 from efabric.io.range_coding import decode_band, decode_corrections, encode_band, encode_corrections
 from efabric.io.temporal_prediction import depth_for, forward, inverse, level_frames
 from efabric.io.trj import Cursor, checked_topology, pack_names, unpack_names, unpack_topology
+from efabric.io.wavelet_synthesis import synthesis_plan, synthesise
 
 MAGIC = b"\x89EFWVT\r\n"
 VERSION = 3  # 2 added the grid codec, 3 the range coder; versions 1 and 2 decode unchanged
@@ -85,10 +88,18 @@ class WvtHeader:
     def grid(self) -> bool:
         return self.wavelet == GRID
 
-    def frames(self, signal: np.ndarray) -> np.ndarray:
-        """(F, n_coded, 3) float32 frames: the time-major signal (>= F, 3 n_coded) plus each vertex's
-        straight line from its first to its last position."""
-        return _add_trend(signal, self.ends, np.float32(self.trend_step), self.n_frames)
+    def trend_line(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each coded coordinate's straight line from its first to its last position, float32 (3 n_coded)
+        start and change; frame f adds start + change f / (F - 1)."""
+        step = np.float32(self.trend_step)
+        start = self.ends[:, 0].reshape(-1).astype(np.float32) * step
+        return start, self.ends[:, 1].reshape(-1).astype(np.float32) * step - start
+
+    def trend(self) -> np.ndarray:
+        """(F, 3 n_coded) float32: the straight lines alone, as the decoder adds them."""
+        start, change = self.trend_line()
+        t = np.arange(self.n_frames, dtype=np.float32) / np.float32(max(self.n_frames - 1, 1))
+        return start + change * t[:, None]
 
     def band_lengths(self) -> list[int]:
         if self.grid:
@@ -151,24 +162,6 @@ def _unzigzag(planes, width, count):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True)
-def _add_trend(signal, ends, step, n_frames):  # pragma: no cover - compiled
-    n = ends.shape[0]
-    e0 = np.empty(3 * n, np.float32)
-    d = np.empty(3 * n, np.float32)
-    for v in range(n):
-        for i in range(3):
-            e0[3 * v + i] = np.float32(ends[v, 0, i]) * step
-            d[3 * v + i] = np.float32(ends[v, 1, i]) * step - e0[3 * v + i]
-    out = np.empty((n_frames, 3 * n), np.float32)
-    denom = np.float32(max(n_frames - 1, 1))
-    for f in range(n_frames):
-        t = np.float32(f) / denom
-        for k in range(3 * n):
-            out[f, k] = signal[f, k] + (e0[k] + d[k] * t)
-    return out.reshape(n_frames, n, 3)
-
-
 def _shuffled_floats(a: np.ndarray) -> bytes:
     return np.ascontiguousarray(np.asarray(a, "<f4").view(np.uint8).reshape(-1, 4).T).tobytes()
 
@@ -219,17 +212,18 @@ def _downhill(size_at, factors: tuple[float, ...], start: float) -> float:
     return factors[i]
 
 
-def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float | None) -> np.ndarray:
+def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float | None,
+                       out: np.ndarray | None = None) -> np.ndarray:
     """Inverse of _code_band: integers (length, n_coded, 3), or with a step the dequantised
-    coefficients (length, 3 n_coded) float32."""
+    coefficients (length, 3 n_coded) float32, written into out when given."""
     (flags,) = cur.unpack("B", "band flags")
     if flags > 7:
         raise cur.fail(f"unknown band flags {flags}")
-    out = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred,
-                      bool(flags & 1), bool(flags & 2), bool(flags & 4), step)
-    if out is None:
+    got = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred,
+                      bool(flags & 1), bool(flags & 2), bool(flags & 4), step, out)
+    if got is None:
         raise cur.fail("coefficients are damaged")
-    return out
+    return got
 
 
 def _unpack_band(cur: Cursor, length: int, pred: Predictors, step: float | None, spatial: bool = True,
@@ -274,54 +268,19 @@ def _unpack_predicted(planes, width, length, order, a, b, c, spatial, trajectory
                     floats[j, 3 * v + i] = np.float32(q) * step
 
 
-def _dequantise(bands: list[np.ndarray], steps: np.ndarray) -> list[np.ndarray]:
-    """Integer bands (length, n, 3) -> float32 coefficients (length, 3 n)."""
-    return [(q.astype(np.float32) * np.float32(s)).reshape(len(q), -1)
-            for q, s in zip(bands, steps, strict=True)]
+def _coefficients(header: WvtHeader, bands: list[np.ndarray], steps: np.ndarray) -> np.ndarray:
+    """Integer bands (length, n, 3) -> the float32 coefficient array (padded frames, 3 n), bands stacked
+    coarse to fine as the decoder fills it."""
+    return np.concatenate([(q.astype(np.float32) * np.float32(s)).reshape(len(q), -1)
+                           for q, s in zip(bands, steps, strict=True)])
 
 
-def _synthesis_taps(wavelet: str, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Nonzero samples of PyWavelets' periodised single-level inverse DWT of a unit approximation and a
-    unit detail coefficient 0 at output length n; coefficient k gives the same response shifted by 2k."""
-    unit = np.zeros(n // 2)
-    unit[0] = 1.0
-    ra = pywt.idwt(unit, np.zeros_like(unit), wavelet, mode="periodization")
-    rd = pywt.idwt(np.zeros_like(unit), unit, wavelet, mode="periodization")
-    pa, pd = np.flatnonzero(ra), np.flatnonzero(rd)
-    return pa, ra[pa].astype(np.float32), pd, rd[pd].astype(np.float32)
-
-
-@njit(cache=True)
-def _idwt_rows(a, d, pa, wa, pd, wd, rows):  # pragma: no cover - compiled
-    """One inverse level along axis 0 of (half, C) float32 rows, only the first `rows` output rows:
-    out[(p + 2k) mod n] += w a[k] for every tap (p, w), and the same for the details."""
-    half, cols = a.shape
-    n = 2 * half
-    out = np.zeros((rows, cols), np.float32)
-    for k in range(half):
-        for t in range(len(pa)):
-            r, w = (pa[t] + 2 * k) % n, wa[t]
-            if r < rows:
-                for col in range(cols):
-                    out[r, col] += w * a[k, col]
-        for t in range(len(pd)):
-            r, w = (pd[t] + 2 * k) % n, wd[t]
-            if r < rows:
-                for col in range(cols):
-                    out[r, col] += w * d[k, col]
-    return out
-
-
-def _synthesise(header: WvtHeader, bands: list[np.ndarray | None]) -> np.ndarray:
-    """Frames (F, n_coded, 3) float32 from dequantised bands (length, 3 n_coded); a missing band is zero."""
-    cols = 3 * len(header.coded)
-    coeffs = [np.zeros((length, cols), np.float32) if c is None else c
-              for c, length in zip(bands, header.band_lengths(), strict=True)]
-    signal = coeffs[0]
-    for j, d in enumerate(coeffs[1:], 1):
-        rows = header.n_frames if j == header.levels else 2 * len(d)  # the zero padding is never needed
-        signal = _idwt_rows(signal, d, *_synthesis_taps(header.wavelet, 2 * len(d)), rows)
-    return _absolute(header, header.frames(signal))
+def _synthesise(header: WvtHeader, coef: np.ndarray, threads: int = 1) -> np.ndarray:
+    """Frames (F, n_coded, 3) float32 from the coefficient array (padded frames, 3 n_coded)."""
+    start, change = header.trend_line()
+    plan = synthesis_plan(header.wavelet, header.levels, header.padded_frames)
+    frames = synthesise(coef, plan, start, change, header.n_frames, threads)
+    return _absolute(header, frames.reshape(header.n_frames, -1, 3))
 
 
 def _grid_frames(header: WvtHeader, levels: list[np.ndarray | None]) -> np.ndarray:
@@ -471,7 +430,7 @@ def _encode_wavelet(anim: Animation, header: WvtHeader, x: np.ndarray, max_level
     header = replace(header, levels=levels, padded_frames=padded, band_steps=np.ones(levels + 1), ends=ends,
                      trend_step=trend_step)
     signal = np.zeros((padded, len(header.coded), 3), np.float32)
-    signal[:f] = target - header.frames(signal.reshape(padded, -1))  # frames(zeros) = the trend alone
+    signal[:f] = target - header.trend().reshape(f, len(header.coded), 3)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         coeffs = (pywt.wavedec(signal, header.wavelet, mode="periodization", level=levels, axis=0)
@@ -496,7 +455,7 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
     steps = np.full(header.levels + 1, step)
     bands = [(np.sign(c) * np.floor(np.abs(c) / step + (1.0 - _DEAD_ZONE))).astype(np.int64) for c in coeffs]
     header = replace(header, band_steps=steps)
-    approx = _synthesise(header, _dequantise(bands, steps))
+    approx = _synthesise(header, _coefficients(header, bands, steps))
     layouts = layouts or [(0, 1, 2, 3)] + [(0, 1)] * header.levels
     coded = [_code_band(q, header.pred, tried) for q, tried in zip(bands, layouts, strict=True)]
     chunks = [_chunk(_BAND, j, raw, level) for j, raw in enumerate(coded)]
@@ -656,14 +615,17 @@ def _parse_head(raw: bytes, path: str | Path | None, n_chunks: int, major: int) 
     return replace(header, ends=reconstruct(res, pred), pred=pred)
 
 
-def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial: bool = False) -> Decoded:
+def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial: bool = False,
+           threads: int | None = None) -> Decoded:
     """Decode a .wvt stream. With partial=True a stream cut anywhere after the HEAD chunk decodes
-    to the coarser animation its whole chunks describe; otherwise a cut stream is a FormatError."""
+    to the coarser animation its whole chunks describe; otherwise a cut stream is a FormatError.
+    The bands (and the columns of the inverse transform) are decoded by `threads` threads (default:
+    NUMBA_NUM_THREADS, the number of cores unless set)."""
+    threads = numba.config.NUMBA_NUM_THREADS if threads is None else max(1, threads)
     stream = _chunks(data, path, partial)
     n_chunks, major = next(stream)
     header = None
-    bands: list[np.ndarray | None] = []
-    residual = None
+    jobs, slots = [], []  # band and residual decoding, run once every chunk has been checked
     fields: dict[str, np.ndarray] = {}
     read = 0
     for tag, index, raw in stream:
@@ -673,33 +635,27 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
                               path=path, item=f"chunk {read}")
         if header is None:
             header = _parse_head(raw, path, n_chunks, major)
-            pred = header.predictors()
-            bands = [None] * (header.levels + 1)
-        elif tag in (_BAND, _LEVEL) and major >= 3:
-            cur = Cursor(raw, path, f"{'level' if header.grid else 'band'} {index}")
-            step = None if header.grid else header.band_steps[index]
-            bands[index] = _decode_coded_band(cur, header.band_lengths()[index], pred, step)
-        elif tag == _BAND:
-            cur = Cursor(raw, path, f"band {index}")
-            bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, header.band_steps[index])
-        elif tag == _LEVEL:
-            cur = Cursor(raw, path, f"level {index}")
-            (flags,) = cur.unpack("B", "layout flags")
-            if flags > 3:
-                raise cur.fail(f"unknown layout flags {flags}")
-            bands[index] = _unpack_band(cur, header.band_lengths()[index], pred, None, bool(flags & 1),
-                                        bool(flags & 2))
-        elif tag == _RESIDUAL:
-            residual = _parse_residual(Cursor(raw, path, "residual"), header, major)
-        else:
+            bands: list[np.ndarray | None] = [None] * (header.levels + 1)
+            cols = 3 * len(header.coded)
+            coef = None if header.grid else np.zeros((header.padded_frames, cols), np.float32)
+        elif tag == _FIELDS:
             cur = Cursor(raw, path, "fields")
             for name in header.topology.fields:
                 size = header.topology.field_size(name)
                 fields[name] = _unshuffled_floats(cur, header.n_frames * size, name).reshape(-1, size)
+        else:
+            jobs.append(_chunk_job(header, major, tag, index, raw, path, coef))
+            slots.append(index if tag != _RESIDUAL else None)
         read += 1
     if header is None:
         raise FormatError("truncated before the end of the HEAD chunk", path=path, item="HEAD chunk")
-    frames = _grid_frames(header, bands) if header.grid else _synthesise(header, bands)
+    residual = None
+    for slot, result in zip(slots, _run(jobs, threads), strict=True):
+        if slot is None:
+            residual = result
+        else:
+            bands[slot] = result
+    frames = _grid_frames(header, bands) if header.grid else _synthesise(header, coef, threads)
     if residual is not None:
         _apply_residual(frames, *residual)
     topo = header.topology
@@ -707,6 +663,46 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
         topo, fields = replace(topo, fields={}), {}
     anim = Animation(topo, header.times, _expand(header, frames), fields)
     return Decoded(anim, header, read, read == header.n_chunks)
+
+
+def _chunk_job(header: WvtHeader, major: int, tag: bytes, index: int, raw: bytes, path: str | Path | None,
+               coef: np.ndarray | None):
+    """A callable that decodes one band, level or residual chunk; a wavelet band goes straight into its
+    rows of coef (and the callable returns None), a grid level or the residual is returned."""
+    pred = header.predictors()
+    length = header.band_lengths()[index]
+    if tag == _RESIDUAL:
+        return lambda: _parse_residual(Cursor(raw, path, "residual"), header, major)
+    cur = Cursor(raw, path, f"{'level' if header.grid else 'band'} {index}")
+    if header.grid:
+        if major >= 3:
+            return lambda: _decode_coded_band(cur, length, pred, None)
+
+        def level() -> np.ndarray:
+            (flags,) = cur.unpack("B", "layout flags")
+            if flags > 3:
+                raise cur.fail(f"unknown layout flags {flags}")
+            return _unpack_band(cur, length, pred, None, bool(flags & 1), bool(flags & 2))
+        return level
+    row = sum(header.band_lengths()[:index])
+    rows = coef[row:row + length]
+    step = header.band_steps[index]
+    if major >= 3:
+        return lambda: _decode_coded_band(cur, length, pred, step, rows)
+
+    def band() -> None:
+        rows[:] = _unpack_band(cur, length, pred, step)
+    return band
+
+
+def _run(jobs: list, threads: int) -> list:
+    """Each job's result, in order; with threads > 1 the jobs run in a thread pool (the compiled decoders
+    release the GIL). The first failing job's exception is raised."""
+    if threads <= 1 or len(jobs) <= 1:
+        return [job() for job in jobs]
+    with ThreadPoolExecutor(min(threads, len(jobs))) as pool:
+        futures = [pool.submit(job) for job in jobs]
+        return [f.result() for f in futures]
 
 
 def read_header(data: bytes | memoryview, *, path: str | Path | None = None) -> WvtHeader:
@@ -747,13 +743,13 @@ def _parse_residual(cur: Cursor, header: WvtHeader, major: int) -> tuple[np.ndar
     return flat, values, grid
 
 
-def read_wvt(path: str | Path, *, partial: bool = False) -> Decoded:
-    """Read and decode a .wvt file."""
+def read_wvt(path: str | Path, *, partial: bool = False, threads: int | None = None) -> Decoded:
+    """Read and decode a .wvt file (threads as in decode)."""
     try:
         data = Path(path).read_bytes()
     except OSError as err:
         raise FormatError(f"cannot read: {err.strerror}", path=path) from err
-    return decode(data, path=path, partial=partial)
+    return decode(data, path=path, partial=partial, threads=threads)
 
 
 def write_wvt(path: str | Path, data: bytes) -> None:
