@@ -213,43 +213,67 @@ def test_bounded_fuzz_loop(make_cloth, fuzz, codec):
     assert outcomes["format_error"] >= 290  # checksums catch flips; truncations and noise are refused
 
 
-@pytest.mark.parametrize("codec", ["wavelet", "grid"])
-def test_version_2_streams_still_decode(make_cloth, codec):
-    """Streams written by format version 2 (zstd byte planes; tests/io/data) decode within their bound."""
-    data = (Path(__file__).parent / "data" / f"v2_{codec}.wvt").read_bytes()
-    assert struct.unpack_from("<H", data, 8)[0] == 2
-    anim = make_cloth(frames=20, nx=4)
+@pytest.mark.parametrize(("version", "codec", "frames", "nx", "fields"),
+                         [(2, "wavelet", 20, 4, True), (2, "grid", 20, 4, True), (3, "wavelet", 64, 6, False),
+                          (3, "grid", 20, 4, True)])
+def test_older_versions_still_decode(make_cloth, version, codec, frames, nx, fields):
+    """Streams written by format version 2 (zstd byte planes) and 3 (range coder without group flags;
+    the version 3 wavelet stream has sparse bands) decode within their bound (tests/io/data)."""
+    data = (Path(__file__).parent / "data" / f"v{version}_{codec}.wvt").read_bytes()
+    assert struct.unpack_from("<H", data, 8)[0] == version
+    anim = make_cloth(frames=frames, nx=nx, fields=fields)
     dec = wvt.decode(data)
     assert dec.complete and dec.header.grid == (codec == "grid")
     err = max_vertex_error(dec.animation.positions, anim.positions)
     assert err <= 1e-3 and dec.header.max_error == pytest.approx(err)
-    assert np.array_equal(dec.animation.fields["strain"], anim.fields["strain"])
+    if fields:
+        assert np.array_equal(dec.animation.fields["strain"], anim.fields["strain"])
 
 
 @settings(max_examples=40, deadline=None)
 @given(nx=st.integers(1, 6), length=st.integers(0, 9), seed=st.integers(0, 2**31),
-       scale=st.sampled_from([0, 1, 3, 40, 10**5, 10**15]))
-def test_range_coded_bands_round_trip(nx, length, seed, scale):
-    """Every integer field, from all zeros to 50-bit escapes, decodes exactly, with or without the mesh."""
+       scale=st.sampled_from([0, 1, 3, 40, 10**5, 10**15]), zeros=st.sampled_from([0.0, 0.9, 0.99]))
+def test_range_coded_bands_round_trip(nx, length, seed, scale, zeros):
+    """Every integer field, from all zeros to 50-bit escapes, decodes exactly, with or without the mesh,
+    in the version 3 layouts and with version 4's group flags."""
     rng = np.random.default_rng(seed)
     v2, tris = rectangle_mesh(1.0, 1.0, nx, nx)
     p = predictors(tris, len(v2))
     q = np.rint(rng.laplace(scale=max(scale, 1e-9), size=(length, len(v2), 3))).astype(np.int64)
+    q[rng.random(q.shape[:2]) < zeros] = 0  # whole vertices zero, as in the fine bands
     res = residuals(q.transpose(1, 0, 2), p).transpose(1, 0, 2)
     diff = np.diff(res, axis=0, prepend=0)
-    for sparse in (False, True):
+    for sparse, groups in ((False, False), (True, False), (True, True)):
         for values, spatial, temporal in ((res, True, False), (q, False, False), (diff, True, True)):
-            coded = encode_band(values, p, sparse)
-            assert np.array_equal(decode_band(coded, length, p, spatial, temporal, sparse, None), q)
+            coded = encode_band(values, p, sparse, groups)
+            got = decode_band(coded, length, p, spatial, temporal, sparse, None, groups=groups)
+            assert np.array_equal(got, q)
     floats = decode_band(encode_band(q, p, True), length, p, False, False, True, 0.5)
     assert np.array_equal(floats, (q * np.float32(0.5)).astype(np.float32).reshape(length, 3 * len(v2)))
-    flat = np.flatnonzero(rng.random(length * len(v2)) < 0.3)
+    flat = np.flatnonzero(rng.random(length * len(v2)) < rng.choice([0.01, 0.3]))
     values = rng.integers(-3, 4, size=(len(flat), 3))
-    got = decode_corrections(encode_corrections(flat, values, length, p), length, len(flat), p)
-    assert np.array_equal(got[0], flat) and np.array_equal(got[1], values)
-    if len(flat):  # a stream that holds a different number of corrections is refused
-        coded = encode_corrections(flat, values, length, p)
-        assert decode_corrections(coded, length, len(flat) - 1, p) is None
+    for groups in (False, True):
+        coded = encode_corrections(flat, values, length, p, groups)
+        got = decode_corrections(coded, length, len(flat), p, groups)
+        assert np.array_equal(got[0], flat) and np.array_equal(got[1], values)
+        if len(flat):  # a stream that holds a different number of corrections is refused
+            assert decode_corrections(coded, length, len(flat) - 1, p, groups) is None
+
+
+def test_group_flags_shrink_sparse_bands():
+    """A patch of 2 % of the vertices moving over a still sheet (a fine band of settling cloth): one
+    decision per 16 vertices costs less than one per vertex, for band values and corrections."""
+    rng = np.random.default_rng(5)
+    v2, tris = rectangle_mesh(1.0, 1.0, 30, 30)
+    p = predictors(tris, len(v2))
+    centre = 0.5 + 0.3 * np.stack([np.cos(np.arange(40) / 6), np.sin(np.arange(40) / 6)], 1)
+    near = np.linalg.norm(v2[None] - centre[:, None], axis=2) < 0.08
+    q = rng.integers(-2, 3, size=(40, len(v2), 3)) * near[..., None]
+    assert len(encode_band(q, p, True, True)) < len(encode_band(q, p, True, False))
+    flat = np.flatnonzero(near.reshape(-1) & (rng.random(near.size) < 0.5))
+    values = rng.integers(-3, 4, size=(len(flat), 3))
+    with_groups, without = (len(encode_corrections(flat, values, 40, p, g)) for g in (True, False))
+    assert with_groups < without
 
 
 @settings(max_examples=40, deadline=None)
@@ -257,7 +281,8 @@ def test_range_coded_bands_round_trip(nx, length, seed, scale):
 def test_range_decoder_survives_random_bytes(blob, length):
     v2, tris = rectangle_mesh(1.0, 1.0, 3, 3)
     p = predictors(tris, len(v2))
-    out = decode_band(blob, length, p, True, True, True, None)
-    assert out is None or out.shape == (length, len(v2), 3)
-    got = decode_corrections(blob, length, 5, p)
-    assert got is None or len(got[0]) == 5
+    for groups in (False, True):
+        out = decode_band(blob, length, p, True, True, True, None, groups=groups)
+        assert out is None or out.shape == (length, len(v2), 3)
+        got = decode_corrections(blob, length, 5, p, groups)
+        assert got is None or len(got[0]) == 5

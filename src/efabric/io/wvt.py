@@ -37,7 +37,7 @@ from efabric.io.trj import Cursor, checked_topology, pack_names, unpack_names, u
 from efabric.io.wavelet_synthesis import synthesis_plan, synthesise
 
 MAGIC = b"\x89EFWVT\r\n"
-VERSION = 3  # 2 added the grid codec, 3 the range coder; versions 1 and 2 decode unchanged
+VERSION = 4  # 2 added the grid codec, 3 the range coder, 4 group flags; versions 1-3 decode unchanged
 GRID = "grid"  # codec name in place of a wavelet: grid positions + hierarchical temporal prediction
 _PREAMBLE = struct.Struct("<8sHHI")  # magic, major, minor, number of chunks
 _CHUNK = struct.Struct("<4sIII")  # tag, index, payload bytes, CRC-32 of the payload
@@ -184,14 +184,15 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
 def _code_band(q: np.ndarray, pred: Predictors, layouts: tuple[int, ...] = (0, 1)) -> bytes:
     """Band (length, n_coded, 3) ints -> a flags byte + the range-coded values, the smallest of the
     layouts (flag values) tried. Flag bit 0: parallelogram residuals over the mesh instead of the values;
-    bit 1: then differences from the previous sample (worth trying on the approximation band); bit 2
-    (set when at least 80 % of the vertices are all zero): all-zero-vertex decisions."""
+    bit 1: then differences from the previous sample (worth trying on the approximation band); bits 2
+    and 3 (set when at least 80 % of the vertices are all zero): all-zero-vertex decisions and, from
+    version 4, a decision per group of vertices before them."""
     coded = []
     for flags in layouts:
         r = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2) if flags & 1 else q
         r = np.diff(r, axis=0, prepend=0) if flags & 2 else r
         sparse = r.size > 0 and np.mean(~r.any(axis=2)) >= _SPARSE
-        coded.append(bytes([flags | 4 * sparse]) + encode_band(r, pred, sparse))
+        coded.append(bytes([flags | 12 * sparse]) + encode_band(r, pred, sparse))
     return min(coded, key=len)
 
 
@@ -217,10 +218,10 @@ def _decode_coded_band(cur: Cursor, length: int, pred: Predictors, step: float |
     """Inverse of _code_band: integers (length, n_coded, 3), or with a step the dequantised
     coefficients (length, 3 n_coded) float32, written into out when given."""
     (flags,) = cur.unpack("B", "band flags")
-    if flags > 7:
+    if flags > 15 or flags & 12 == 8:
         raise cur.fail(f"unknown band flags {flags}")
     got = decode_band(bytes(cur.take(len(cur.data) - cur.pos, "coefficients")), length, pred,
-                      bool(flags & 1), bool(flags & 2), bool(flags & 4), step, out)
+                      bool(flags & 1), bool(flags & 2), bool(flags & 4), step, out, bool(flags & 8))
     if got is None:
         raise cur.fail("coefficients are damaged")
     return got
@@ -732,7 +733,7 @@ def _parse_residual(cur: Cursor, header: WvtHeader, major: int) -> tuple[np.ndar
         raise cur.fail("residual count or grid out of range")
     if major >= 3:
         coded = decode_corrections(bytes(cur.take(len(cur.data) - cur.pos, "corrections")), header.n_frames,
-                                   count, header.predictors())
+                                   count, header.predictors(), groups=major >= 4)
         if coded is None:
             raise cur.fail("corrections are damaged")
         return *coded, grid
