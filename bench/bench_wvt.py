@@ -6,13 +6,14 @@ gusting wind pinned to a moving bar; a sheet settling over a sphere, like a dres
 draping under gravity with efabric's implicit solver when the mechanics core is in the tree, and any
 .trj given with --trj (the dressing demo's skirt and dress: `efabric demo --garment skirt -o DIR
 --duration 18`). Those also get a rate-distortion table and their .glb sizes with and without meshopt.
-Usage: python bench/bench_wvt.py [--json] [--quick] [--trj A.trj B.trj ...]
+Usage: python bench/bench_wvt.py [--json] [--quick] [--speed-only] [--trj A.trj B.trj ...]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -225,14 +226,23 @@ def glb_sizes(name: str, anim: Animation) -> dict:
             "meshopt_fraction": packed / plain}
 
 
-def decode_speed(anim: Animation, repeats: int = 3) -> dict:
-    """Best of `repeats` decodes, in wall and in CPU seconds (a shared machine inflates the wall)."""
+def decode_speed(anim: Animation, repeats: int = 5, threads: tuple[int, ...] = (1, 2)) -> dict:
+    """Best of `repeats` decodes with each thread count (alternating), in wall and in CPU seconds (a
+    shared machine inflates the wall; CPU time sums over threads), with the load average before."""
     data = wvt.encode(anim, 1e-3, level=9)
-    wall, cpu = zip(*(_timed(lambda: wvt.decode(data)) for _ in range(repeats)), strict=True)
+    wvt.decode(data)  # compile
+    load = os.getloadavg()[0]
+    runs: dict[int, list[tuple[float, float]]] = {k: [] for k in threads}
+    for _ in range(repeats):
+        for k in threads:
+            runs[k].append(_timed(lambda k=k: wvt.decode(data, threads=k)))
+    rows = []
+    for k, times in runs.items():
+        wall, cpu = (min(t) for t in zip(*times, strict=True))
+        rows.append({"threads": k, "decode_s": wall, "decode_cpu_s": cpu,
+                     "frames_per_s": anim.n_frames / wall, "frames_per_cpu_s": anim.n_frames / cpu})
     return {"vertices": anim.n_vertices, "frames": anim.n_frames, "codec": wvt.read_header(data).wavelet,
-            "decode_s": min(wall), "decode_cpu_s": min(cpu),
-            "frames_per_s": anim.n_frames / min(wall), "frames_per_cpu_s": anim.n_frames / min(cpu),
-            "bytes": len(data)}
+            "bytes": len(data), "load_average_1min": load, "runs": rows}
 
 
 def _timed(fn) -> tuple[float, float]:
@@ -246,8 +256,13 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     ap.add_argument("--quick", action="store_true", help="shorter sequences (a smoke run)")
     ap.add_argument("--trj", nargs="*", default=[], help="also measure these trajectories (e.g. the demo's)")
+    ap.add_argument("--speed-only", action="store_true", help="only the decode speed at 10,000 vertices")
     args = ap.parse_args()
     frames = 150 if args.quick else 600
+    if args.speed_only:
+        speed = decode_speed(upsample(pbd_cloth(40, 1.2, frames, 30.0, "cape"), 40, 100))
+        print(json.dumps({"decode_speed_10k": speed}, indent=1)) if args.json else _print_speed(speed)
+        return
     seqs = {"cape-wind 40x40": pbd_cloth(40, 1.2, frames, 30.0, "cape"),
             "settle-sphere 20x20": pbd_cloth(20, 1.0, frames * 6 // 10, 20.0, "settle")}
     drape = implicit_drape(1.0 if args.quick else 2.0)
@@ -286,9 +301,16 @@ def main() -> None:
         print("\n.glb of every frame (morph targets, KHR_mesh_quantization)")
         _table(glb, [("sequence", "sequence", ""), ("plain bytes", "plain_bytes", "d"),
                      ("meshopt bytes", "meshopt_bytes", "d"), ("meshopt / plain", "meshopt_fraction", ".3f")])
-    print(f"\nDecode ({speed['codec']} codec): {speed['vertices']} vertices x {speed['frames']} frames in "
-          f"{speed['decode_s'] * 1e3:.1f} ms wall = {speed['frames_per_s']:.0f} frames/s; "
-          f"{speed['decode_cpu_s'] * 1e3:.1f} ms CPU = {speed['frames_per_cpu_s']:.0f} frames/s")
+    _print_speed(speed)
+
+
+def _print_speed(speed: dict) -> None:
+    print(f"\nDecode ({speed['codec']} codec, {speed['bytes']} bytes): {speed['vertices']} vertices x "
+          f"{speed['frames']} frames, load average {speed['load_average_1min']:.1f} before")
+    for run in speed["runs"]:
+        print(f"  {run['threads']} thread(s): {run['decode_s'] * 1e3:.1f} ms wall = "
+              f"{run['frames_per_s']:.0f} frames/s; {run['decode_cpu_s'] * 1e3:.1f} ms CPU = "
+              f"{run['frames_per_cpu_s']:.0f} frames/s")
 
 
 def _table(rows: list[dict], columns: list[tuple[str, str, str]]) -> None:
