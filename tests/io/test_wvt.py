@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import pywt
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -16,6 +17,7 @@ from efabric.io.animation import kg_error, max_vertex_error, raw_float32_bytes, 
 from efabric.io.mesh_prediction import predictors, reconstruct, residuals
 from efabric.io.range_coding import decode_band, decode_corrections, encode_band, encode_corrections
 from efabric.io.temporal_prediction import forward, inverse, level_frames
+from efabric.io.wavelet_synthesis import synthesis_plan, synthesise
 from efabric.physics.grid import rectangle_mesh
 
 
@@ -136,6 +138,33 @@ def test_progressive_prefixes_refine_monotonically(make_cloth, codec):
     # a cut inside a chunk decodes as the prefix of whole chunks before it
     mid = wvt.decode(data[: (ends[1] + ends[2]) // 2], partial=True)
     assert mid.chunks_read == 2
+
+
+@pytest.mark.parametrize(("wavelet", "levels", "frames"), [("sym8", 3, 121), ("db2", 2, 16), ("haar", 0, 5)])
+def test_synthesis_inverts_pywavelets(wavelet, levels, frames):
+    """The compiled multi-level synthesis plus trend equals pywt.waverec (float32 rounding), over more
+    columns than one block, with any number of threads."""
+    rng = np.random.default_rng(2)
+    padded = -(-frames // 2**levels) * 2**levels
+    signal = rng.normal(size=(padded, 1100)).astype(np.float32)
+    coeffs = pywt.wavedec(signal, wavelet, mode="periodization", level=levels, axis=0) if levels else [signal]
+    base, slope = rng.normal(size=(2, 1100)).astype(np.float32)
+    plan = synthesis_plan(wavelet, levels, padded)
+    coef = np.concatenate(coeffs).astype(np.float32)
+    out = synthesise(coef, plan, base, slope, frames)
+    t = np.arange(frames)[:, None] / max(frames - 1, 1)
+    assert np.allclose(out, signal[:frames] + base + slope * t, atol=1e-5)
+    assert np.array_equal(out, synthesise(coef, plan, base, slope, frames, threads=3))
+
+
+@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+def test_threads_do_not_change_the_result(make_cloth, codec):
+    """Bands decoded in a thread pool and the transform split over column ranges give the same bits."""
+    anim = make_cloth(frames=64, nx=8, fields=False)
+    data = wvt.encode(anim, 1e-3, codec=codec, level=3)
+    one = wvt.decode(data, threads=1).animation.positions
+    assert np.array_equal(one, wvt.decode(data, threads=3).animation.positions)
+    assert max_vertex_error(one, anim.positions) <= 1e-3
 
 
 def test_truncated_stream_is_refused_unless_partial(cloth):

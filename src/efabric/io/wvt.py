@@ -626,7 +626,7 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
     stream = _chunks(data, path, partial)
     n_chunks, major = next(stream)
     header = None
-    jobs, slots = [], []  # band and residual decoding, run once every chunk has been checked
+    jobs, slots, payloads = [], [], []  # band and residual decoding, run once every chunk has been checked
     fields: dict[str, np.ndarray] = {}
     read = 0
     for tag, index, raw in stream:
@@ -647,11 +647,12 @@ def decode(data: bytes | memoryview, *, path: str | Path | None = None, partial:
         else:
             jobs.append(_chunk_job(header, major, tag, index, raw, path, coef))
             slots.append(index if tag != _RESIDUAL else None)
+            payloads.append(raw)
         read += 1
     if header is None:
         raise FormatError("truncated before the end of the HEAD chunk", path=path, item="HEAD chunk")
     residual = None
-    for slot, result in zip(slots, _run(jobs, threads), strict=True):
+    for slot, result in zip(slots, _run(jobs, threads, [len(raw) for raw in payloads]), strict=True):
         if slot is None:
             residual = result
         else:
@@ -696,14 +697,14 @@ def _chunk_job(header: WvtHeader, major: int, tag: bytes, index: int, raw: bytes
     return band
 
 
-def _run(jobs: list, threads: int) -> list:
+def _run(jobs: list, threads: int, costs: list[int]) -> list:
     """Each job's result, in order; with threads > 1 the jobs run in a thread pool (the compiled decoders
-    release the GIL). The first failing job's exception is raised."""
+    release the GIL), the costliest first. The exception of the first failing job in order is raised."""
     if threads <= 1 or len(jobs) <= 1:
         return [job() for job in jobs]
     with ThreadPoolExecutor(min(threads, len(jobs))) as pool:
-        futures = [pool.submit(job) for job in jobs]
-        return [f.result() for f in futures]
+        futures = {k: pool.submit(jobs[k]) for k in sorted(range(len(jobs)), key=lambda k: -costs[k])}
+        return [futures[k].result() for k in range(len(jobs))]
 
 
 def read_header(data: bytes | memoryview, *, path: str | Path | None = None) -> WvtHeader:
