@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -211,7 +212,7 @@ def test_mesh_prediction_round_trip(nx, ny, seed, pattern):
 @given(data=st.data())
 def test_fuzz_only_format_errors(make_cloth, mutate, data):
     """Random bytes, truncations and bit flips of a valid stream: FormatError or a clean decode."""
-    valid = _small_stream(make_cloth, data.draw(st.sampled_from(["wavelet", "grid"])))
+    valid = _small_stream(make_cloth, data.draw(st.sampled_from(["wavelet", "grid", "sparse"])))
     blob = mutate(valid, data)
     for partial in (False, True):
         try:
@@ -220,16 +221,39 @@ def test_fuzz_only_format_errors(make_cloth, mutate, data):
             assert "fuzz.wvt" in str(err)
 
 
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_damaged_payloads_with_valid_checksums(make_cloth, data):
+    """Garbage inside range-coded chunks whose checksums were recomputed (so that the decoders see it,
+    group decisions included): FormatError naming the file, or a clean decode, never a crash."""
+    valid = _small_stream(make_cloth, "sparse")
+    ends = wvt.chunk_boundaries(valid)
+    k = data.draw(st.integers(1, len(ends) - 1))  # a band or the residual, not HEAD
+    start, end = ends[k - 1] + 16, ends[k]  # 16-byte chunk header: tag, index, size, CRC
+    raw = bytearray(valid)
+    for _ in range(data.draw(st.integers(1, 8))):
+        raw[data.draw(st.integers(start, end - 1))] = data.draw(st.integers(0, 255))
+    struct.pack_into("<I", raw, start - 4, zlib.crc32(bytes(raw[start:end])))
+    for partial in (False, True):
+        try:
+            dec = wvt.decode(bytes(raw), path="garbage.wvt", partial=partial)
+            assert dec.animation.positions.shape == (64, make_cloth(frames=64, nx=6).n_vertices, 3)
+        except FormatError as err:
+            assert "garbage.wvt" in str(err)
+
+
 _CACHE: dict[str, bytes] = {}
 
 
 def _small_stream(make_cloth, codec: str = "wavelet") -> bytes:
+    """A small stream of each codec; "sparse": a wavelet stream whose fine bands use group decisions."""
     if codec not in _CACHE:
-        _CACHE[codec] = wvt.encode(make_cloth(frames=20, nx=4), 1e-3, codec=codec, level=3)
+        anim = make_cloth(frames=64, nx=6, fields=False) if codec == "sparse" else make_cloth(frames=20, nx=4)
+        _CACHE[codec] = wvt.encode(anim, 1e-3, codec="wavelet" if codec == "sparse" else codec, level=3)
     return _CACHE[codec]
 
 
-@pytest.mark.parametrize("codec", ["wavelet", "grid"])
+@pytest.mark.parametrize("codec", ["wavelet", "grid", "sparse"])
 def test_bounded_fuzz_loop(make_cloth, fuzz, codec):
     valid = _small_stream(make_cloth, codec)
     outcomes = {"format_error": 0, "decoded": 0}
