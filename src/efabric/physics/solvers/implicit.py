@@ -16,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from efabric.errors import SolverDivergence
@@ -24,6 +23,7 @@ from efabric.physics.collision.base import CollisionHandler
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceTerm, sum_forces
 from efabric.physics.model import ClothModel, State
+from efabric.physics.solvers.linear import BlockSystem, DirectSolver, SingularSystem, filtered_system
 
 
 def default_constraints(model: ClothModel) -> VertexConstraints:
@@ -31,13 +31,6 @@ def default_constraints(model: ClothModel) -> VertexConstraints:
     c = VertexConstraints.free(model.n_vertices)
     c.fix(np.flatnonzero(model.fixed))
     return c
-
-
-def projection_matrix(constraints: VertexConstraints) -> sp.csr_matrix:
-    """Block-diagonal S (3n, 3n) of the per-vertex projections."""
-    n = len(constraints.projection)
-    return sp.bsr_matrix((constraints.projection, np.arange(n), np.arange(n + 1)),
-                         shape=(3 * n, 3 * n)).tocsr()
 
 
 SCHEMES = ("euler", "bdf2")
@@ -53,8 +46,10 @@ class ImplicitEuler:
 
     newton_tol: stop when the mass-weighted RMS of the velocity residual M^-1 S R is below it
     (m/s). max_newton: Newton iterations before the step is halved (at most max_halvings times,
-    then SolverDivergence). linear_solver: "direct" (SuperLU) or "cg" (block-Jacobi
-    preconditioned CG; needs a positive-definite system, i.e. projected/PSD force Jacobians).
+    then SolverDivergence). linear_solver: "direct" (supernodal Cholesky for a symmetric positive
+    definite system, its symbolic analysis kept while the sparsity pattern stays; SuperLU for any
+    other: `linear`) or "cg" (block-Jacobi preconditioned CG; needs a positive-definite system,
+    i.e. projected/PSD force Jacobians).
     The direct factorisation is kept across iterations and steps of the same dt and constraints
     (a chord Newton method) and refreshed, with a new Jacobian, whenever an iteration leaves more
     than `refresh` times the squared residual or its line search fails (info["factorizations"]).
@@ -108,6 +103,7 @@ class ImplicitEuler:
         self.steps = 0
         self.factorizations = 0
         self._cache = None  # (b, projections, solve) of the last direct factorisation
+        self._direct = DirectSolver()
         self._history = None  # (x_end, v_end, x_start, v_start, h) of the last step, for BDF2
 
     def step(
@@ -172,7 +168,7 @@ class ImplicitEuler:
         """Solve R(dv) = 0 for the step ending at t1 with base (xb, vb, b) (module docstring)."""
         xb, vb, h = base
         shape = x0.shape
-        s = projection_matrix(cons)
+        proj = cons.projection
         dv = cons.prescribed_dv.ravel().copy()
         m = self.mass
         offset = m * (v0 - vb).ravel()
@@ -188,7 +184,7 @@ class ImplicitEuler:
             res = inertia - h * r.forces.ravel()
             if not np.all(np.isfinite(res)):
                 raise _NewtonFailure("non-finite forces")
-            res = s @ res
+            res = np.einsum("kij,kj->ki", proj, res.reshape(shape)).ravel()
             # the incremental potential 1/2 |v1 - vb|_M^2 + U(xb + b v1), whose gradient is R
             return res, r, _merit(res, m) if by_residual else 0.5 * _merit(inertia, m) + r.energy
 
@@ -208,7 +204,7 @@ class ImplicitEuler:
                 if r.dfdx is None and r.dfdv is None:  # the matrix terms' Jacobians at dv only
                     v1 = v0 + dv.reshape(shape)
                     r = sum_forces(self.forces, xb + h * v1, v1, t1, True)
-                solve = self._factor(self._system(r, h, s), h, cons)
+                solve = self._factor(filtered_system(self.mass, r.dfdv, r.dfdx, h, proj), h, cons)
                 fresh = True
             d = solve(-res)
             if not np.all(np.isfinite(d)):
@@ -241,15 +237,6 @@ class ImplicitEuler:
             return xb + h * v1, v1, self.max_newton
         raise _NewtonFailure(f"Newton did not converge in {self.max_newton} iterations")
 
-    def _system(self, r, h: float, s: sp.csr_matrix) -> sp.csr_matrix:
-        """S (M - h df/dv - h^2 df/dx) S + I - S."""
-        a = sp.diags(self.mass, format="csr")
-        if r.dfdv is not None:
-            a = a - h * r.dfdv
-        if r.dfdx is not None:
-            a = a - (h * h) * r.dfdx
-        return (s @ a @ s + sp.identity(s.shape[0], format="csr") - s).tocsr()
-
     def _reusable(self, h: float, cons: VertexConstraints):
         """The last direct factorisation if it was made for this step size and constraint set."""
         cached = self._cache
@@ -257,22 +244,23 @@ class ImplicitEuler:
             return None
         return cached[2] if np.array_equal(cached[1], cons.projection) else None
 
-    def _factor(self, system: sp.csr_matrix, h: float, cons: VertexConstraints):
+    def _factor(self, system: BlockSystem, h: float, cons: VertexConstraints):
         self.factorizations += 1
         if self.linear_solver == "direct":
             try:
-                # the system is symmetric positive definite: symmetric mode with diagonal pivots
-                # keeps the minimum-degree ordering's sparsity (5-20x less fill and time here)
-                lu = spla.splu(system.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                               options={"SymmetricMode": True})
-            except RuntimeError as exc:
+                solve = self._direct.factor(system)
+            except SingularSystem as exc:
                 raise _NewtonFailure(f"singular system ({exc})") from None
-            self._cache = (h, cons.projection.copy(), lu.solve)
-            return lu.solve
-        inv = _block_jacobi(system)
+            self._cache = (h, cons.projection.copy(), solve)
+            return solve
+        matrix = system.matrix()
+        inv = np.linalg.inv(system.diagonal_blocks())  # block-Jacobi preconditioner
+        n = len(inv)
+        precondition = spla.LinearOperator(matrix.shape,
+                                           lambda y: np.einsum("kij,kj->ki", inv, y.reshape(n, 3)).ravel())
 
         def solve(rhs):
-            sol, info = spla.cg(system, rhs, rtol=self.cg_tol, maxiter=2000, M=inv)
+            sol, info = spla.cg(matrix, rhs, rtol=self.cg_tol, maxiter=2000, M=precondition)
             if info != 0:
                 raise _NewtonFailure("CG did not converge")
             return sol
@@ -287,17 +275,6 @@ class _NewtonFailure(Exception):
 def _merit(res: np.ndarray, mass: np.ndarray) -> float:
     """||S R||^2 in the inverse mass norm."""
     return float(np.sum(res * res / mass))
-
-
-def _block_jacobi(a: sp.csr_matrix) -> spla.LinearOperator:
-    """Inverse of the 3x3 diagonal blocks as a preconditioner."""
-    n = a.shape[0] // 3
-    blocks = np.zeros((n, 3, 3))
-    for r in range(3):
-        for c in range(3):
-            blocks[:, r, c] = a[r::3, c::3].diagonal()
-    inv = np.linalg.inv(blocks)
-    return spla.LinearOperator(a.shape, lambda y: np.einsum("kij,kj->ki", inv, y.reshape(n, 3)).ravel())
 
 
 def simulate(
