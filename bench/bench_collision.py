@@ -2,10 +2,12 @@
 
 Body: the parametric female avatar remeshed to about 20,000 triangles. Cloth: a 100 x 100-vertex
 tube (10,000 vertices, 1 m long) wrapped around the body from waist to shin, partly within the contact
-band. Times: hash build, BodyCollider begin_step / end_step (proximity + CCD), SelfCollider
-begin_step / repulsion force with Jacobian / end_step, and the final-state checks.
+band. CPU times (the machine is shared): hash build, BodyCollider begin_step / end_step
+(proximity + CCD), SelfCollider broad phase (refitted hierarchy, candidate pairs), begin_step /
+repulsion force with Jacobian / end_step (each with its own broad phase, as in a step where the
+cloth moves), and the final-state checks.
 
-Usage: python bench/bench_collision.py [--json] [--repeat 3]
+Usage: python bench/bench_collision.py [--json] [--repeat 3] [--flutter 0.05]
 """
 
 from __future__ import annotations
@@ -43,11 +45,12 @@ def tube(avatar, n=100):
 
 
 def timed(fn, repeat):
+    """Least CPU time of `repeat` calls, s, and the last result."""
     best = np.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best, out
 
 
@@ -55,11 +58,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--flutter", type=float, default=0.05, help="random velocity, m/s (0.2: many crossings)")
     args = ap.parse_args()
     avatar = generate_body(female(), spacing=0.0152)
     model, x = tube(avatar)
     rng = np.random.default_rng(0)
-    v = rng.normal(scale=0.05, size=x.shape) + [0.0, 0.0, -0.5]  # falling, with some flutter
+    v = rng.normal(scale=args.flutter, size=x.shape) + [0.0, 0.0, -0.5]  # falling, with some flutter
     x1 = x + DT * v
     col = BodyCollider(avatar.vertices, avatar.faces, thickness=4e-3, friction=0.3)
     selfc = SelfCollider(model, thickness=4e-3)
@@ -78,11 +82,21 @@ def main() -> None:
         lambda: col.begin_step(x, v, DT, VertexConstraints.free(len(x))), args.repeat)
     figures["body_contacts"] = col.stats["contacts"]
     figures["body_end_step_s"], _ = timed(lambda: col.end_step(x, x1, v, DT), args.repeat)
-    figures["self_begin_step_s"], _ = timed(lambda: selfc.begin_step(x, v, DT, None), args.repeat)
+    figures["self_broad_phase_s"], cand = timed(lambda: selfc._broad.sweep(x, x1, 6e-3), args.repeat)
+    figures["self_candidates_vt_ee"] = [len(cand.vt_vertex), len(cand.ee_first)]
+
+    def fresh(call):
+        selfc._candidates = None  # each call pays for its broad phase
+        return call()
+
+    figures["self_begin_step_s"], _ = timed(lambda: fresh(lambda: selfc.begin_step(x, v, DT, None)),
+                                            args.repeat)
     figures["self_pairs"] = selfc.stats["pairs"]
     figures["self_force_jacobian_s"], _ = timed(lambda: selfc.evaluate(x, v, 0.0, True), args.repeat)
-    figures["self_end_step_s"], _ = timed(lambda: selfc.end_step(x, x1, v, DT), args.repeat)
-    figures["self_ccd_impulses_per_step"] = selfc.stats["impulses"] // (args.repeat + 1)
+    before = selfc.stats["impulses"]
+    figures["self_end_step_s"], _ = timed(lambda: fresh(lambda: selfc.end_step(x, x1, v, DT)), args.repeat)
+    figures["self_ccd_impulses_per_step"] = (selfc.stats["impulses"] - before) // args.repeat
+    figures["self_unresolved"] = selfc.stats["unresolved"]
     figures["count_intersecting_s"], pairs = timed(
         lambda: count_intersecting_triangle_pairs(x, model.triangles), args.repeat)
     figures["intersecting_pairs"] = pairs

@@ -175,3 +175,53 @@ def test_coplanar_times_find_every_front_to_back_crossing():
         entries = t[1:][(f[:-1] > 0) & (f[1:] <= 0)]
         assert found == len(entries)
         assert np.allclose(out[:found], entries, atol=1e-4)
+
+
+def crumpled_sheet(cells=9):
+    """A sheet folded over itself with random motions: many overlapping boxes far apart on the mesh."""
+    p2, tris = rectangle_mesh(1.0, 1.0, cells, cells)
+    x0 = np.column_stack([np.cos(3 * p2[:, 0]), np.sin(3 * p2[:, 0]), p2[:, 1]]) * [0.2, 0.2, 1.0]
+    x0 += RNG.normal(scale=0.02, size=x0.shape)
+    return x0, x0 + RNG.normal(scale=0.03, size=x0.shape), tris
+
+
+def test_tree_overlaps_equal_brute_force():
+    from efabric.physics.collision.bvh import TriangleTree
+
+    x, moved, tris = crumpled_sheet()
+    tree = TriangleTree(x, tris)  # laid out at x, queried with the boxes of another shape
+    lo, hi = triangle_boxes(moved, tris, 0.01)
+    t1, t2 = tree.overlapping_pairs(lo, hi)
+    got = {(min(a, b), max(a, b)) for a, b in zip(t1.tolist(), t2.tolist(), strict=True)}
+    overlap = np.all((lo[:, None] <= hi[None]) & (hi[:, None] >= lo[None]), axis=2)
+    i, j = np.nonzero(np.triu(overlap, 1))
+    assert got == set(zip(i.tolist(), j.tolist(), strict=True))
+    assert len(t1) == len(got)  # each pair once
+
+
+def test_swept_candidates_equal_brute_force_and_know_when_they_cover():
+    from efabric.physics.collision.candidates import SelfBroadPhase
+    from efabric.physics.model import mesh_topology
+
+    x0, x1, tris = crumpled_sheet()
+    edges, edge_tris = mesh_topology(tris)[:2]
+    pad = 0.01
+    c = SelfBroadPhase(len(x0), tris, edges, edge_tris[:, 0]).sweep(x0, x1, pad)
+    lo, hi = np.minimum(x0, x1) - pad, np.maximum(x0, x1) + pad
+    tlo, thi = lo[tris].min(axis=1), hi[tris].max(axis=1)
+    box = np.all((lo[:, None] <= thi[None]) & (hi[:, None] >= tlo[None]), axis=2)
+    box &= ~np.any(tris[None] == np.arange(len(x0))[:, None, None], axis=2)  # not a corner
+    want = set(zip(*(a.tolist() for a in np.nonzero(box)), strict=True))
+    got = list(zip(c.vt_vertex.tolist(), c.vt_triangle.tolist(), strict=True))
+    assert set(got) == want and len(got) == len(want) and got == sorted(got)
+    elo, ehi = lo[edges].min(axis=1), hi[edges].max(axis=1)
+    box = np.all((elo[:, None] <= ehi[None]) & (ehi[:, None] >= elo[None]), axis=2)
+    shared = np.any(edges[:, None, :, None] == edges[None, :, None, :], axis=(2, 3))
+    want = set(zip(*(a.tolist() for a in np.nonzero(np.triu(box & ~shared, 1))), strict=True))
+    got = list(zip(c.ee_first.tolist(), c.ee_second.tolist(), strict=True))
+    assert set(got) == want and len(got) == len(want) and got == sorted(got)
+    # a motion inside the boxes with room for the reach is covered; one vertex beyond is not
+    assert c.covers(x0, x1, pad) and c.covers(x1, x1, 0.5 * pad)
+    beyond = x1.copy()
+    beyond[7, 2] = hi[7, 2] + 1e-4
+    assert not c.covers(x0, beyond, 0.0)

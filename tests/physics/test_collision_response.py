@@ -121,3 +121,14 @@ def test_project_out_moves_inside_and_too_close_points_to_the_thickness():
     np.testing.assert_allclose(moved_to[~moved], (u * r[:, None])[~moved])  # the others stay
     # along the outward normal: the direction from the centre is kept
     np.testing.assert_allclose(moved_to[moved] / radius[moved, None], u[moved], atol=0.05)
+
+
+def test_a_point_that_began_inside_comes_out_however_deep_it_went():
+    v, f = plane_body()
+    col = BodyCollider(v, f, thickness=4e-3, friction=0.3)
+    x0 = np.array([[0.0, 0.0, -2e-3], [0.5, 0.0, -2e-3]])  # inside, within the contact band
+    vel = np.array([[0.0, 0.0, -0.9], [0.0, 0.0, 0.0]])  # the first goes 15 mm deeper in the step
+    col.begin_step(x0, vel, DT, VertexConstraints.free(2))
+    x, out = col.end_step(x0, x0 + DT * vel, vel, DT)
+    assert np.allclose(x[:, 2], 4e-3)  # both on the surface plus the thickness
+    assert out[0, 2] >= 0.0  # no longer moving into the body

@@ -43,6 +43,7 @@ class BodyCollider:
         self._next: np.ndarray | None = None
         self._set_body(np.asarray(vertices, dtype=float))
         self._size = 0
+        self._began_inside = np.zeros(0, dtype=np.int64)
         self.stats = {"ccd_hits": 0, "pushed_out": 0, "contacts": 0}
 
     # -- configuration -------------------------------------------------------------------------
@@ -84,6 +85,7 @@ class BodyCollider:
         tri, dist, bary, normal = self._nearest(x, active, self.vertices, self._normals,
                                                 CONTACT_BAND * self.thickness)
         contact = tri >= 0
+        self._began_inside = np.flatnonzero(contact & (dist < 0.0))
         vb = self._body_velocity(tri, bary, dt)
         self._stick(contact & self.sticky & (self.stuck_tri < 0), tri, bary)
         stuck = np.flatnonzero((self.stuck_tri >= 0) & active)
@@ -122,6 +124,13 @@ class BodyCollider:
             v[hit] = self._respond(v[hit], self._body_velocity(tri[hit], bary[hit], dt), n, hit, dt)
         tri, dist, bary, normal = self._nearest(x, free, body_end, normals_end,
                                                 1.25 * self.thickness)
+        # points that began the step inside and went deeper: searched wide, so they come out
+        deep = self._began_inside[(tri[self._began_inside] < 0) & free[self._began_inside]]
+        if len(deep):
+            found = self._nearest(x[deep], np.ones(len(deep), dtype=bool), body_end, normals_end, 0.1)
+            for full, part in zip((tri, dist, bary, normal), found, strict=True):
+                full[deep] = part
+            tri[deep[dist[deep] >= 0.0]] = -1  # found outside beyond the band: no contact
         touch = np.flatnonzero(tri >= 0)
         inside = touch[dist[touch] < self.thickness]
         x[inside] += (self.thickness - dist[inside])[:, None] * normal[inside]

@@ -6,20 +6,21 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from efabric.physics.collision.candidates import SelfBroadPhase, SweptCandidates
 from efabric.physics.collision.self_kernels import (
     apply_impulses,
-    edge_candidates,
     ee_ccd,
     ee_proximity,
     vf_ccd,
     vf_proximity,
 )
-from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceResult
 from efabric.physics.model import ClothModel
 
 MAX_PASSES = 8  # CCD-impulse rounds per step before giving up (remaining crossings are counted)
+SLACK = 1.0  # thicknesses of room around a broad phase's motions, so that the next queries reuse it
+CCD_TOL = 1e-7  # m: a CCD contact is a point within this distance of the triangle or the other edge
 
 
 class SelfCollider:
@@ -41,8 +42,10 @@ class SelfCollider:
         self.stiffness = 1000.0 * mean_mass * 9.81 / thickness if stiffness is None else float(stiffness)
         inv = np.where(model.mass > 0, 1.0 / np.maximum(model.mass, 1e-300), 0.0)
         self.inv_mass = np.where(model.fixed, 0.0, inv)
-        self.stats = {"impulses": 0, "unresolved": 0, "pairs": 0}
+        self.stats = {"impulses": 0, "unresolved": 0, "pairs": 0, "broad_phases": 0}
         self._frozen = None
+        self._broad = SelfBroadPhase(self.n, self.tris, self.edges, self.edge_tri)
+        self._candidates: SweptCandidates | None = None
         self._ignored = np.zeros(self.n, dtype=bool)
 
     def ignore(self, vertices: np.ndarray) -> None:
@@ -98,6 +101,7 @@ class SelfCollider:
         v = np.array(v_end, dtype=float)
         x1 = np.array(x_end, dtype=float)
         base = x1 - dt * v  # x_end = base + dt * v, whatever corrections made x_end
+        self._pairs(x0, x1, 0.5 * self.thickness)  # one broad phase for the proximity and the CCD
         idx, coef, n = self._contacts(x1, self.thickness)
         # close pairs: inelastic, the approaching relative normal velocity is removed
         self.stats["impulses"] += apply_impulses(v, self.inv_mass, idx, coef, n, np.zeros(len(idx)))
@@ -128,17 +132,22 @@ class SelfCollider:
         """Four-point form of vertex-triangle pairs: the vertex minus the triangle point."""
         return np.column_stack([pv, self.tris[pt]]), np.column_stack([np.ones(len(pv)), -w])
 
+    def _pairs(self, xa: np.ndarray, xb: np.ndarray, reach: float) -> SweptCandidates:
+        """Candidate pairs for contacts within 2 reach along the motions xa -> xb: the last broad
+        phase's while its boxes cover these motions, else a new one with SLACK room around them."""
+        c = self._candidates
+        if c is None or not c.covers(xa, xb, reach):
+            c = self._candidates = self._broad.sweep(xa, xb, reach + SLACK * self.thickness)
+            self.stats["broad_phases"] += 1
+        return c
+
     def _crossings(self, x0: np.ndarray, x1: np.ndarray):
         """Vertex-triangle and edge-edge contacts during x0 -> x1 (four-point form and normals)."""
-        lo, hi = triangle_boxes(x0, self.tris, 1e-6, x1)
-        h = SpatialHash(lo, hi)
-        pv, pt, w, _, n_vf = vf_ccd(x0, x1, self.tris, h.lo, h.hi, h.cell, h.start, h.items, 1e-7)
+        c = self._pairs(x0, x1, CCD_TOL)
+        pv, pt, w, _, n_vf = vf_ccd(x0, x1, self.tris, c.vt_vertex, c.vt_triangle, CCD_TOL)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
-        h = SpatialHash(np.minimum(x0[e].min(axis=1), x1[e].min(axis=1)),
-                        np.maximum(x0[e].max(axis=1), x1[e].max(axis=1)))
-        c1, c2 = edge_candidates(e, h.lo, h.hi, h.cell, h.start, h.items, 1e-6)
-        e1, e2, s, u, t = ee_ccd(x0, x1, e, c1, c2, 1e-7)
+        e1, e2, s, u, t = ee_ccd(x0, x1, e, c.ee_first, c.ee_second, CCD_TOL)
         idx_ee = np.column_stack([e[e1], e[e2]])
         coef_ee = np.column_stack([1.0 - s, s, -(1.0 - u), -u])
         # the normal at contact: across both edges
@@ -151,16 +160,14 @@ class SelfCollider:
     def _contacts(self, x: np.ndarray, radius: float):
         """Vertex-triangle and edge-edge pairs closer than `radius`, in four-point form."""
         x = np.ascontiguousarray(x, dtype=float)
-        h = SpatialHash(*triangle_boxes(x, self.tris, radius))
-        pv, pt, w, _, n_vf = vf_proximity(x, self.tris, h.lo, h.hi, h.cell, h.start, h.items, radius)
+        c = self._pairs(x, x, 0.5 * radius)
+        pv, pt, w, _, n_vf = vf_proximity(x, self.tris, c.vt_vertex, c.vt_triangle, radius)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
-        h = SpatialHash(x[e].min(axis=1), x[e].max(axis=1))
         t = x[self.tris[self.edge_tri]]
         face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
         face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-300)
-        c1, c2 = edge_candidates(e, h.lo, h.hi, h.cell, h.start, h.items, radius)
-        e1, e2, s, u, n_ee = ee_proximity(x, e, face, c1, c2, radius)
+        e1, e2, s, u, n_ee = ee_proximity(x, e, face, c.ee_first, c.ee_second, radius)
         idx = np.concatenate([idx_vf, np.column_stack([e[e1], e[e2]])]).astype(np.int64)
         coef = np.concatenate([coef_vf, np.column_stack([1.0 - s, s, -(1.0 - u), -u])])
         return self._kept(idx, coef, np.concatenate([n_vf, n_ee]))

@@ -1,4 +1,5 @@
-"""Numba kernels of cloth self-collision: vertex-triangle proximity, two-sided CCD, impulses."""
+"""Numba kernels of cloth self-collision over candidate pairs (`candidates.SweptCandidates`):
+vertex-triangle and edge-edge proximity, two-sided CCD, impulses."""
 
 from __future__ import annotations
 
@@ -11,44 +12,55 @@ from efabric.physics.collision.geometry import (
     distance_to_weighted,
     earliest_contact,
 )
-from efabric.physics.collision.spatial_hash import query_box
 
 
 @njit(cache=True)
-def vf_proximity(x, tris, lo, hi, cell, start, items, radius):
-    """Vertex-triangle pairs closer than `radius`, the vertex above or below the triangle (not a
-    corner of it, not beside it within the same surface):
+def _apart(x0, x1, first, second, gap):
+    """Are the boxes of the motions x0 -> x1 of the vertex sets `first` and `second` (index
+    tuples) more than `gap` apart along some axis? A cheap test before the exact one."""
+    for d in range(3):
+        lo1, hi1 = x0[first[0], d], x0[first[0], d]
+        for i in first:
+            lo1, hi1 = min(lo1, x0[i, d], x1[i, d]), max(hi1, x0[i, d], x1[i, d])
+        lo2, hi2 = x0[second[0], d], x0[second[0], d]
+        for i in second:
+            lo2, hi2 = min(lo2, x0[i, d], x1[i, d]), max(hi2, x0[i, d], x1[i, d])
+        if lo1 > hi2 + gap or lo2 > hi1 + gap:
+            return True
+    return False
+
+
+@njit(cache=True)
+def vf_proximity(x, tris, cand_v, cand_t, radius):
+    """Candidate vertex-triangle pairs closer than `radius`, the vertex above or below the triangle
+    (not beside it within the same surface):
     vertex, triangle, weights (k, 3), distance, unit direction from the triangle to the vertex."""
     pv, pt, pw, pd, pn = _lists()
-    stamp = np.full(tris.shape[0], -1, dtype=np.int64)
-    buf = np.empty(tris.shape[0], dtype=np.int64)
-    for i in range(x.shape[0]):
+    for q in range(cand_v.shape[0]):
+        i, k = cand_v[q], cand_t[q]
+        if _apart(x, x, (i,), (tris[k, 0], tris[k, 1], tris[k, 2]), radius):
+            continue
         p = x[i]
-        found = query_box(p - radius, p + radius, lo, hi, cell, start, items, stamp, i, buf)
-        for j in range(found):
-            k = buf[j]
-            if tris[k, 0] == i or tris[k, 1] == i or tris[k, 2] == i:
-                continue
-            a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
-            wa, wb, wc = closest_on_triangle(p, a, b, c)
-            d = distance_to_weighted(p, a, b, c, wa, wb, wc)
-            if d >= radius:
-                continue
-            q = wa * a + wb * b + wc * c
-            fn = np.cross(b - a, c - a)
-            fn = fn / np.sqrt((fn * fn).sum())
-            n = (p - q) / d if d > 1e-12 else fn
-            side = n @ fn
-            if abs(side) < 0.5:
-                continue  # beside the triangle in its own surface (a neighbour), not a layer above it
-            # push along the face normal: the direction to a closest vertex or edge tilts with any
-            # sideways offset, and a layer lying on another would be driven further sideways
-            n = fn if side > 0 else -fn
-            pv.append(i)
-            pt.append(k)
-            pw.append(np.array([wa, wb, wc]))
-            pd.append(d)
-            pn.append(n)
+        a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
+        wa, wb, wc = closest_on_triangle(p, a, b, c)
+        d = distance_to_weighted(p, a, b, c, wa, wb, wc)
+        if d >= radius:
+            continue
+        q_ = wa * a + wb * b + wc * c
+        fn = np.cross(b - a, c - a)
+        fn = fn / np.sqrt((fn * fn).sum())
+        n = (p - q_) / d if d > 1e-12 else fn
+        side = n @ fn
+        if abs(side) < 0.5:
+            continue  # beside the triangle in its own surface (a neighbour), not a layer above it
+        # push along the face normal: the direction to a closest vertex or edge tilts with any
+        # sideways offset, and a layer lying on another would be driven further sideways
+        n = fn if side > 0 else -fn
+        pv.append(i)
+        pt.append(k)
+        pw.append(np.array([wa, wb, wc]))
+        pd.append(d)
+        pn.append(n)
     return _pack(pv, pt, pw, pd, pn)
 
 
@@ -77,22 +89,24 @@ def _pack(pv, pt, pw, pd, pn):
 
 
 @njit(cache=True)
-def vf_ccd(x0, x1, tris, lo, hi, cell, start, items, tol):
-    """Earliest crossing of each vertex through a cloth triangle (either side) over x0 -> x1:
-    vertex, triangle, weights at contact, time, unit normal towards the vertex's starting side."""
+def vf_ccd(x0, x1, tris, cand_v, cand_t, tol):
+    """Earliest crossing of each vertex through a cloth triangle (either side) over x0 -> x1, among
+    candidate pairs grouped by vertex: vertex, triangle, weights at contact, time, unit normal
+    towards the vertex's starting side."""
     pv, pt, pw, pd, pn = _lists()
-    stamp = np.full(tris.shape[0], -1, dtype=np.int64)
-    buf = np.empty(tris.shape[0], dtype=np.int64)
     roots = np.empty(3)
-    for i in range(x0.shape[0]):
-        qlo = np.minimum(x0[i], x1[i]) - tol
-        qhi = np.maximum(x0[i], x1[i]) + tol
-        found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, i, buf)
+    m = cand_v.shape[0]
+    q = 0
+    while q < m:
+        i = cand_v[q]
+        end = q
+        while end < m and cand_v[end] == i:
+            end += 1
         best, best_k, best_w, best_n = 2.0, -1, np.zeros(3), np.zeros(3)
-        for j in range(found):
-            k = buf[j]
+        for r in range(q, end):
+            k = cand_t[r]
             ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
-            if ia == i or ib == i or ic == i:
+            if _apart(x0, x1, (i,), (ia, ib, ic), tol):
                 continue
             for flip in range(2):
                 jb, jc = (ib, ic) if flip == 0 else (ic, ib)
@@ -110,6 +124,7 @@ def vf_ccd(x0, x1, tris, lo, hi, cell, start, items, tol):
             pw.append(best_w)
             pd.append(best)
             pn.append(best_n)
+        q = end
     return _pack(pv, pt, pw, pd, pn)
 
 
@@ -175,24 +190,6 @@ def _edge_pair_lists():
 
 
 @njit(cache=True)
-def edge_candidates(edges, lo, hi, cell, start, items, grow):
-    """Pairs (e1 < e2) of edges sharing no vertex whose boxes (hashed lo, hi) come within `grow`."""
-    first, second, _, _ = _edge_pair_lists()
-    stamp = np.full(edges.shape[0], -1, dtype=np.int64)
-    buf = np.empty(edges.shape[0], dtype=np.int64)
-    for e in range(edges.shape[0]):
-        ia, ib = edges[e, 0], edges[e, 1]
-        found = query_box(lo[e] - grow, hi[e] + grow, lo, hi, cell, start, items, stamp, e, buf)
-        for j in range(found):
-            g = buf[j]
-            ic, id_ = edges[g, 0], edges[g, 1]
-            if g > e and ic != ia and ic != ib and id_ != ia and id_ != ib:
-                first.append(e)
-                second.append(g)
-    return np.array(first, dtype=np.int64), np.array(second, dtype=np.int64)
-
-
-@njit(cache=True)
 def ee_ccd(x0, x1, edges, e1, e2, tol):
     """For candidate edge pairs (e1, e2), the earliest time over x0 -> x1 at which the four points
     are coplanar with the segments within tol. Returns the pairs that meet: (e1, e2, s, u, t)."""
@@ -203,6 +200,8 @@ def ee_ccd(x0, x1, edges, e1, e2, tol):
     for k in range(e1.shape[0]):
         ia, ib = edges[e1[k], 0], edges[e1[k], 1]
         ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
+        if _apart(x0, x1, (ia, ib), (ic, id_), tol):
+            continue
         best, bs, bu = 2.0, 0.0, 0.0
         for flip in range(2):
             jb, jc = (ib, ic) if flip == 0 else (ic, ib)
@@ -241,6 +240,8 @@ def ee_proximity(x, edges, edge_normal, e1, e2, radius):
     for k in range(e1.shape[0]):
         ia, ib = edges[e1[k], 0], edges[e1[k], 1]
         ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
+        if _apart(x, x, (ia, ib), (ic, id_), radius):
+            continue
         s, u = segment_closest(x[ia], x[ib], x[ic], x[id_])
         if not (1e-6 < s < 1.0 - 1e-6 and 1e-6 < u < 1.0 - 1e-6):
             continue  # closest at an end point: a vertex-triangle contact covers it
