@@ -101,10 +101,33 @@ def _pair_lists(lo, hi, tlo, thi, tris, edges, t1, t2, v_start, v_owned, e_start
         cap_v, cap_e = (2 * cap_v if nv < 0 else cap_v), (2 * cap_e if ne < 0 else cap_e)
     # in the order of (vertex, triangle) and (first, second) edge: the impulses are applied one
     # after another, and the CCD takes each vertex's earliest contact over its group
-    vt_order = np.argsort(vt[:nv, 0] * tris.shape[0] + vt[:nv, 1])
-    ee_order = np.argsort(ee[:ne, 0] * edges.shape[0] + ee[:ne, 1])
-    return (vt[vt_order, 0].copy(), vt[vt_order, 1].copy(), ee[ee_order, 0].copy(),
-            ee[ee_order, 1].copy())
+    vt_first, vt_second = _sorted_pairs(vt, nv, lo.shape[0], tris.shape[0])
+    ee_first, ee_second = _sorted_pairs(ee, ne, edges.shape[0], edges.shape[0])
+    return vt_first, vt_second, ee_first, ee_second
+
+
+@njit(cache=True)
+def _counting_pass(src, count, key, size):
+    """Rows src[:count] stably ordered by column `key` (values below size)."""
+    start = np.zeros(size + 1, dtype=np.int64)
+    for j in range(count):
+        start[src[j, key] + 1] += 1
+    for k in range(size):
+        start[k + 1] += start[k]
+    out = np.empty((count, 2), dtype=np.int64)
+    for j in range(count):
+        k = src[j, key]
+        out[start[k], 0], out[start[k], 1] = src[j, 0], src[j, 1]
+        start[k] += 1
+    return out
+
+
+@njit(cache=True)
+def _sorted_pairs(pairs, count, n_first, n_second):
+    """The first `count` rows of pairs ordered by (first, second): two stable counting passes
+    (least significant key first), linear in count (an argsort of a million keys takes 0.1 s)."""
+    out = _counting_pass(_counting_pass(pairs, count, 1, n_second), count, 0, n_first)
+    return out[:, 0].copy(), out[:, 1].copy()
 
 
 def _owned(owner: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
