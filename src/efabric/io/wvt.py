@@ -48,7 +48,7 @@ _RANGE_CODED = (_BAND, _LEVEL, _RESIDUAL)  # from version 3 stored as they are, 
 _MAX_HEAD = 1 << 30
 _SEARCH_FACTORS = (0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0)
 _DEAD_ZONE = 0.6  # coefficients below 0.6 steps quantise to zero (rounding would be 0.5)
-_SPARSE = 0.8  # fraction of all-zero vertices from which a band codes all-zero-vertex decisions
+_SPARSE = 0.5  # fraction of all-zero vertices from which a band also tries all-zero-vertex decisions
 
 
 @dataclass(frozen=True)
@@ -184,15 +184,16 @@ def _levels_for(n_frames: int, wavelet: str, max_levels: int) -> tuple[int, int]
 def _code_band(q: np.ndarray, pred: Predictors, layouts: tuple[int, ...] = (0, 1)) -> bytes:
     """Band (length, n_coded, 3) ints -> a flags byte + the range-coded values, the smallest of the
     layouts (flag values) tried. Flag bit 0: parallelogram residuals over the mesh instead of the values;
-    bit 1: then differences from the previous sample (worth trying on the approximation band); bits 2
-    and 3 (set when at least 80 % of the vertices are all zero): all-zero-vertex decisions and, from
-    version 4, a decision per group of vertices before them."""
+    bit 1: then differences from the previous sample (worth trying on the approximation band); bit 2
+    (tried when at least half the vertices are all zero): all-zero-vertex decisions; bit 3 (version 4,
+    with bit 2): a decision per group of vertices before them."""
     coded = []
     for flags in layouts:
         r = residuals(q.transpose(1, 0, 2), pred).transpose(1, 0, 2) if flags & 1 else q
         r = np.diff(r, axis=0, prepend=0) if flags & 2 else r
         sparse = r.size > 0 and np.mean(~r.any(axis=2)) >= _SPARSE
-        coded.append(bytes([flags | 12 * sparse]) + encode_band(r, pred, sparse))
+        for vertex, groups in ((False, False), (True, False), (True, True)) if sparse else ((False, False),):
+            coded.append(bytes([flags | 4 * vertex | 8 * groups]) + encode_band(r, pred, vertex, groups))
     return min(coded, key=len)
 
 
@@ -467,13 +468,15 @@ def _encode_with_step(anim: Animation, header: WvtHeader, coeffs: list[np.ndarra
 
 def _residual_layer(approx: np.ndarray, x: np.ndarray, limit: float, pred: Predictors) -> bytes:
     """RESD payload: every (frame, vertex) of approx farther than limit from x, moved onto a grid of
-    2 limit / sqrt(3) around x (so within limit); count, grid, then the range-coded corrections."""
+    2 limit / sqrt(3) around x (so within limit); count, grid, a flags byte (bit 0: group decisions,
+    whichever is smaller), then the range-coded corrections."""
     miss = np.einsum("...i,...i->...", approx - x, approx - x, dtype=np.float64)
     flat = np.flatnonzero(miss.reshape(-1) > limit * limit)
     grid = 2.0 * limit / math.sqrt(3.0)
     err = (x.reshape(-1, 3)[flat].astype(np.float64) - approx.reshape(-1, 3)[flat])
     values = np.rint(err / grid).astype(np.int64)
-    return struct.pack("<Id", len(flat), grid) + encode_corrections(flat, values, len(x), pred)
+    coded = [bytes([groups]) + encode_corrections(flat, values, len(x), pred, groups) for groups in (1, 0)]
+    return struct.pack("<Id", len(flat), grid) + min(coded, key=len)
 
 
 def _stream(anim: Animation, header: WvtHeader, chunks: list[bytes], level: int) -> bytes:
@@ -733,8 +736,11 @@ def _parse_residual(cur: Cursor, header: WvtHeader, major: int) -> tuple[np.ndar
     if count > total or not (math.isfinite(grid) and grid > 0):
         raise cur.fail("residual count or grid out of range")
     if major >= 3:
+        (flags,) = cur.unpack("B", "residual flags") if major >= 4 else (0,)
+        if flags > 1:
+            raise cur.fail(f"unknown residual flags {flags}")
         coded = decode_corrections(bytes(cur.take(len(cur.data) - cur.pos, "corrections")), header.n_frames,
-                                   count, header.predictors(), groups=major >= 4)
+                                   count, header.predictors(), groups=bool(flags))
         if coded is None:
             raise cur.fail("corrections are damaged")
         return *coded, grid
