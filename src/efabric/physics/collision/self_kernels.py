@@ -150,22 +150,16 @@ def apply_impulses(v, inv_mass, idx, coef, n, target):
 
 
 @njit(cache=True)
-def segment_closest(p0, p1, q0, q1):
-    """Parameters (s, u) in [0, 1] of the closest points of segments p0p1 and q0q1 (Ericson 5.1.9)."""
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = d1 @ d1
-    e = d2 @ d2
-    f = d2 @ r
+def _closest_params(a, b, c, e, f):
+    """Segment parameters (s, u) in [0, 1] of the closest points from the dot products
+    a = d1.d1, b = d1.d2, c = d1.r, e = d2.d2, f = d2.r (d1, d2 the segments, r = p0 - q0;
+    Ericson 5.1.9)."""
     if a <= 1e-300 and e <= 1e-300:
         return 0.0, 0.0
     if a <= 1e-300:
         return 0.0, min(max(f / e, 0.0), 1.0)
-    c = d1 @ r
     if e <= 1e-300:
         return min(max(-c / a, 0.0), 1.0), 0.0
-    b = d1 @ d2
     den = a * e - b * b
     s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 1e-300 else 0.0
     u = (b * s + f) / e
@@ -176,6 +170,15 @@ def segment_closest(p0, p1, q0, q1):
         u = 1.0
         s = min(max((b - c) / a, 0.0), 1.0)
     return s, u
+
+
+@njit(cache=True)
+def segment_closest(p0, p1, q0, q1):
+    """Parameters (s, u) in [0, 1] of the closest points of segments p0p1 and q0q1 (Ericson 5.1.9)."""
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    return _closest_params(d1 @ d1, d1 @ d2, d1 @ r, d2 @ d2, d2 @ r)
 
 
 @njit(cache=True)
@@ -242,16 +245,28 @@ def ee_proximity(x, edges, edge_normal, e1, e2, radius):
         ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
         if _apart(x, x, (ia, ib), (ic, id_), radius):
             continue
-        s, u = segment_closest(x[ia], x[ib], x[ic], x[id_])
+        # in scalars, by index: row views and temporary vectors cost numba a heap operation each
+        a = b = c = e = f = 0.0
+        for j in range(3):
+            d1, d2, r = x[ib, j] - x[ia, j], x[id_, j] - x[ic, j], x[ia, j] - x[ic, j]
+            a += d1 * d1
+            b += d1 * d2
+            c += d1 * r
+            e += d2 * d2
+            f += d2 * r
+        s, u = _closest_params(a, b, c, e, f)
         if not (1e-6 < s < 1.0 - 1e-6 and 1e-6 < u < 1.0 - 1e-6):
             continue  # closest at an end point: a vertex-triangle contact covers it
-        gap = (x[ia] + s * (x[ib] - x[ia])) - (x[ic] + u * (x[id_] - x[ic]))
-        d = np.sqrt(gap @ gap)
+        gx = x[ia, 0] + s * (x[ib, 0] - x[ia, 0]) - x[ic, 0] - u * (x[id_, 0] - x[ic, 0])
+        gy = x[ia, 1] + s * (x[ib, 1] - x[ia, 1]) - x[ic, 1] - u * (x[id_, 1] - x[ic, 1])
+        gz = x[ia, 2] + s * (x[ib, 2] - x[ia, 2]) - x[ic, 2] - u * (x[id_, 2] - x[ic, 2])
+        d = np.sqrt(gx * gx + gy * gy + gz * gz)
         if d >= radius or d <= 1e-12:
             continue
-        n = gap / d
-        if abs(n @ edge_normal[e1[k]]) < 0.5:
+        en = e1[k]
+        if abs(gx * edge_normal[en, 0] + gy * edge_normal[en, 1] + gz * edge_normal[en, 2]) < 0.5 * d:
             continue
+        n = np.array([gx, gy, gz]) / d
         first.append(e1[k])
         second.append(e2[k])
         ss.append(s)
