@@ -19,7 +19,7 @@ from efabric.physics.forces.base import ForceResult
 from efabric.physics.model import ClothModel
 
 MAX_PASSES = 8  # CCD-impulse rounds per step before giving up (remaining crossings are counted)
-SLACK = 1.0  # thicknesses of room around a broad phase's motions, so that the next queries reuse it
+SLACK = 0.5  # thicknesses of room around a broad phase's motions, so that the next queries reuse it
 CCD_TOL = 1e-7  # m: a CCD contact is a point within this distance of the triangle or the other edge
 
 
