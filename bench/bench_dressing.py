@@ -11,12 +11,16 @@ Run: .venv/bin/python bench/bench_dressing.py [--garment skirt --garment dress] 
      [--duration 18] [--json]
      .venv/bin/python bench/bench_dressing.py --large   (a ~10,000-vertex dress on a ~20,000-
      triangle avatar, a short run: wall time per simulated second)
+     --cpu-split: the phases in CPU seconds too (cProfile with a CPU clock, about 15 % slower):
+     the wall-clock split is two to five times too large on a loaded machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import tempfile
 import time
 from pathlib import Path
@@ -30,8 +34,25 @@ LARGE_SPACING = 0.0128  # the dress at this spacing has about 10,000 vertices
 LARGE_BODY_SPACING = 0.0152  # the parametric female at about 20,000 triangles (bench_collision)
 
 
+def cpu_split(stats: pstats.Stats) -> dict:
+    """CPU seconds of the dressing's phases from a profile: collisions (body and self, begin and
+    end of step), forces with Jacobians, the rest of the solver, and seams with the tangle checks."""
+    def cumulative(path: str, name: str) -> float:
+        return sum(v[3] for k, v in stats.stats.items() if k[0].endswith(path) and k[2] == name)
+
+    collisions = (cumulative("collision/combined.py", "begin_step")
+                  + cumulative("collision/combined.py", "end_step"))
+    forces = cumulative("forces/base.py", "sum_forces")
+    step = cumulative("solvers/implicit.py", "step")
+    simulate = cumulative("garment/dressing.py", "simulate")
+    return {"simulation": round(simulate, 2), "collisions": round(collisions, 2),
+            "forces_and_jacobians": round(forces, 2),
+            "solver_assembly_and_linear_solves": round(step - forces - collisions, 2),
+            "seams": round(simulate - step, 2)}
+
+
 def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: float | None,
-          avatar=None, dt: float | None = None, solver: str = "direct") -> dict:
+          avatar=None, dt: float | None = None, solver: str = "direct", profile: bool = False) -> dict:
     scene = demo_scene(garment, duration)
     scene.simulation.linear_solver = solver
     scene.garment.spacing = spacing
@@ -40,9 +61,14 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
     scene.simulation.drape_time_step = drape_dt
     pattern, seams, meshes = prepare_garment(garment, spacing=spacing)
     avatar = avatar or default_avatar("female")
+    profiler = cProfile.Profile(time.process_time) if profile else None
     cpu = time.process_time()
     with tempfile.TemporaryDirectory() as out:
+        if profiler:
+            profiler.enable()
         s = run_dressing(PreparedGarment(pattern, seams, meshes), avatar, scene, Path(out), label=garment)
+        if profiler:
+            profiler.disable()
     cpu = time.process_time() - cpu
     split = s["time_split_s"]
     forces, collisions = split.get("forces", 0.0), split.get("collisions", 0.0)
@@ -67,6 +93,7 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
             "solver_assembly_and_linear_solves": round(split.get("step", 0.0) - forces - collisions, 2),
             "seams": round(split.get("seams", 0.0), 2),
         },
+        **({"cpu_time_s": cpu_split(pstats.Stats(profiler))} if profiler else {}),
     }
 
 
@@ -80,10 +107,11 @@ def main() -> None:
     ap.add_argument("--drape-dt", type=float, default=1 / 15, help="time step once the seams are closed, s")
     ap.add_argument("--solver", choices=["direct", "cg"], default="direct", help="linear solver")
     ap.add_argument("--large", action="store_true", help="the ~10k-vertex dress on a ~20k-triangle avatar")
+    ap.add_argument("--cpu-split", action="store_true", help="the phases in CPU seconds too (cProfile)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     settings = dict(duration=args.duration, newton=args.newton, drape_dt=args.drape_dt, dt=args.dt,
-                    solver=args.solver)
+                    solver=args.solver, profile=args.cpu_split)
     if args.large:
         body = generate_body(female(), spacing=LARGE_BODY_SPACING)
         rows = [bench("dress", LARGE_SPACING, avatar=body, **settings)]
@@ -102,6 +130,10 @@ def main() -> None:
               f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d}  "
               f"{t['collisions']} / {t['forces_and_jacobians']} / "
               f"{t['solver_assembly_and_linear_solves']} / {t['seams']}")
+        if "cpu_time_s" in r:
+            c = r["cpu_time_s"]
+            print(f"{'':8} CPU s of the simulation {c['simulation']}: {c['collisions']} / "
+                  f"{c['forces_and_jacobians']} / {c['solver_assembly_and_linear_solves']} / {c['seams']}")
 
 
 if __name__ == "__main__":
