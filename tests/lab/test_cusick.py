@@ -10,7 +10,7 @@ from scipy.stats import spearmanr
 from typer.testing import CliRunner
 
 from efabric.cli import app
-from efabric.lab.cusick import count_nodes, cusick_test, pedestal_mesh, shadow_area
+from efabric.lab.cusick import count_nodes, cusick_test, pedestal_mesh, shadow_area, smooth_perturbation
 from efabric.lab.library import library
 from efabric.lab.rig import lift
 from efabric.lab.specimens import disc_mesh
@@ -40,23 +40,68 @@ def test_count_nodes_of_a_lobed_rim(n):
     assert count_nodes(x, np.arange(len(phi)))[0] == n
 
 
+def test_smooth_perturbation_is_the_same_field_on_every_mesh():
+    coarse, fine = disc_mesh(0.15, 0.09, 0.03)[0], disc_mesh(0.15, 0.09, 0.01, edge_size=0.002)[0]
+    both = np.concatenate([coarse, fine])
+    z = smooth_perturbation(both, 0.09, 0.15, 1e-3, seed=4)
+    zc = smooth_perturbation(coarse, 0.09, 0.15, 1e-3, seed=4)
+    assert np.array_equal(z[: len(coarse)], zc)  # a function of position only, not of the vertex set
+    r = np.hypot(*both.T)
+    assert np.all(z[r <= 0.09] == 0) and np.abs(z).max() <= 1e-3 + 1e-15
+    assert np.abs(z[r > 0.15 - 1e-9]).max() > 0.9e-3  # the rim reaches the amplitude
+    assert not np.allclose(z, smooth_perturbation(both, 0.09, 0.15, 1e-3, seed=5))
+
+
+@pytest.mark.parametrize("n", [5, 8])
+def test_mode_start_has_n_lobes(n):
+    p2 = disc_mesh(0.15, 0.09, 0.01)[0]
+    rim = np.flatnonzero(np.hypot(*p2.T) > 0.15 - 1e-9)
+    z = smooth_perturbation(p2, 0.09, 0.15, 1e-3, seed=1, mode=n)
+    x = lift(p2)
+    x[:, :2] *= (1 + 10 * z / 0.15)[:, None]  # the heights as a radial wave of the rim
+    assert count_nodes(x, rim)[0] == n
+
+
+def test_disc_mesh_grades_from_the_clamp_edge():
+    p2, tris = disc_mesh(0.15, 0.09, 0.015, edge_size=0.003)
+    r = np.hypot(*p2.T)
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    length = np.linalg.norm(p2[e[:, 0]] - p2[e[:, 1]], axis=1)
+    on_edge = (np.abs(r[e[:, 0]] - 0.09) < 1e-9) & (np.abs(r[e[:, 1]] - 0.09) < 1e-9)
+    chord = 2 * 0.09 * np.sin(np.pi / np.ceil(2 * np.pi * 0.09 / 0.003))  # vertices every 3 mm
+    assert np.allclose(length[on_edge], chord, rtol=1e-9)
+    outside = (r[e[:, 0]] > 0.125) & (r[e[:, 1]] > 0.125)
+    assert 0.5 * 0.015 < np.median(length[outside]) < 1.2 * 0.015
+    area = sum(polygon_area(p2[t]) for t in tris)
+    assert area == pytest.approx(np.pi * 0.15**2, rel=5e-3)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the drape settles into 7 or 8 folds: feng-l207 gives "
-                   "59.6/63.2/60.7/63.6/59.8 % (nodes 7/8/7/8/7) over seeds 0-4 (docs/lab.md)")
 def test_drape_coefficient_robust_to_the_perturbation():
+    # Five seeds: the smooth starts settle into 7 or 8 folds, the fold search into the
+    # lowest-energy drape of its n-fold starts.
     m = library()["feng-l207"].material()
-    dcs = [cusick_test(m, h=0.015, seed=s).drape_coefficient for s in range(5)]
+    results = [cusick_test(m, h=0.02, seed=s) for s in range(5)]
+    dcs = [r.drape_coefficient for r in results]
     assert max(dcs) - min(dcs) <= 3.0
     assert 15 < np.mean(dcs) < 95
+    for r in results:
+        kept = [s for s in r.starts if s.polished]
+        assert r.polished and r.energy_J == min(s.energy_J for s in kept)
+        assert r.drape_coefficient == next(s.drape_coefficient for s in kept if s.energy_J == r.energy_J)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="DC is not mesh-converged: feng-l207 gives 53.7/59.6/66.5/67.1/71.0 % "
-                   "at h = 3/1.5/1/0.75/0.5 cm, with 9/7/8/7/9 nodes (docs/lab.md)")
+@pytest.mark.xfail(strict=True, reason="DC is not mesh-converged at a fixed fold count: feng-l207, "
+                   "6-fold start, gives 62.6 / 64.2 / 66.1 / 66.5 % at h = 2 / 1.5 / 1 / 0.75 cm (edge h/5, "
+                   "the last edge 1.5 mm); the bulk and the clamped-edge layer both drift (docs/lab.md)")
 def test_drape_coefficient_stable_under_mesh_refinement():
+    # The fold search keeps 6 folds for this fabric on every mesh tried, so the 6-fold start alone
+    # (a fraction of the search's cost) checks the mechanics' convergence.
     m = library()["feng-l207"].material()
-    coarse, fine = (cusick_test(m, h=h).drape_coefficient for h in (0.03, 0.015))
-    assert abs(fine - coarse) <= 2.0
+    coarse, fine = (cusick_test(m, h=h, mode=6) for h in (0.02, 0.01))
+    assert coarse.nodes == fine.nodes == 6
+    assert abs(fine.drape_coefficient - coarse.drape_coefficient) <= 2.0
 
 
 @pytest.mark.slow
@@ -96,8 +141,8 @@ def test_drape_stays_out_of_the_pedestal_and_itself():
     # A limp fabric (feng-l126, c = 0.9 cm) folds under the disc edge: without collisions some of
     # its vertices end inside the pedestal, with them none, and no triangles cross.
     m = library()["feng-l126"].material()
-    free = cusick_test(m, h=0.03, collisions=False)
-    held = cusick_test(m, h=0.03)
+    free = cusick_test(m, h=0.03, collisions=False, max_starts=1)
+    held = cusick_test(m, h=0.03, max_starts=1)
     assert free.inside_pedestal > 0
     v, f = pedestal_mesh(0.09, -max(m.thickness, 1e-3))
     assert held.inside_pedestal == 0 == count_inside(held.positions, v, f)

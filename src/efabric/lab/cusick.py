@@ -48,6 +48,8 @@ SPECIMEN_DIAMETERS = (0.24, 0.30, 0.36)  # m, Cusick's three sizes; 30 cm is the
 PEDESTAL_HEIGHT = 0.30  # m, below the disc: longer than any hanging fold
 MIN_CONTACT_THICKNESS = 1e-3  # m, the collision distance for fabrics thinner than this
 POLISH_ROUNDS = 4  # static solves of the pedestal's active set
+EDGE_RATIO = 0.2  # mesh size at the clamped disc edge / h: resolves the edge's boundary layer
+SETTLE_TIME = 0.5  # s of dynamics with the real material where the static polish stalls
 
 
 def pedestal_mesh(radius: float, top: float, height: float = PEDESTAL_HEIGHT, segments: int = 128
@@ -135,6 +137,8 @@ class CusickResult:
     inside_pedestal: int  # vertices of the final shape inside the pedestal
     crossing_pairs: int  # pairs of triangles of the final shape that cross each other
     polished: bool  # the static polish was kept (else the relaxed state is measured)
+    energy_J: float  # gravity + membrane + bending of the drape measured
+    starts: list = field(repr=False)  # DrapeStart of every start of the fold search
     positions: np.ndarray = field(repr=False)
     triangles: np.ndarray = field(repr=False)
     rim_radius: np.ndarray = field(repr=False)
@@ -144,7 +148,8 @@ class CusickResult:
                 "specimen_diameter_m": self.specimen_diameter_m, "disc_diameter_m": self.disc_diameter_m,
                 "static_converged": self.static_converged, "vertices": self.vertices,
                 "inside_pedestal": self.inside_pedestal, "crossing_pairs": self.crossing_pairs,
-                "polished": self.polished}
+                "polished": self.polished, "energy_J": self.energy_J,
+                "starts": [s.figures() for s in self.starts]}
 
     def plot(self, path: str) -> None:
         """Top view: the shadow, the support disc and the flat specimen outline."""
@@ -188,82 +193,194 @@ def _polish_on_pedestal(polish, body: BodyCollider, x: np.ndarray, free: np.ndar
     return x
 
 
-def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,
-                h: float = 0.015, seed: int = 0, perturbation: float = 1e-3, relax_time: float = 1.5,
-                dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0,
-                collisions: bool = True) -> CusickResult:
-    """Drape a disc specimen (mesh size h, m) on the support disc and measure DC and nodes.
+def smooth_perturbation(p2: np.ndarray, inner_radius: float, radius: float, amplitude: float,
+                        seed: int = 0, mode: int | None = None) -> np.ndarray:
+    """Heights (n,) m of a mesh-independent field A s(r) w(phi), s = (r - r_d)/(R - r_d) outside the disc.
 
-    collisions=False drapes without the pedestal and self-collision (the earlier model, to compare).
+    mode = n: w = cos(n (phi - phi0)), the n-fold start, phi0 seeded; else w = a sum of angular
+    Fourier modes n = 2..12 with seeded normal amplitudes and uniform phases, max|w| = 1.
     """
-    R, rd = 0.5 * specimen_diameter, 0.5 * disc_diameter
-    p2, tris = disc_mesh(R, rd, h)
-    r = np.hypot(p2[:, 0], p2[:, 1])
-    held = np.flatnonzero(r <= rd * (1 + 1e-9))
-    rim = np.flatnonzero(r >= R * (1 - 1e-9))
-    free = r > rd * (1 + 1e-9)
-    x0 = lift(p2)
+    phi = np.arctan2(p2[:, 1], p2[:, 0])
+    ramp = np.clip((np.hypot(p2[:, 0], p2[:, 1]) - inner_radius) / (radius - inner_radius), 0.0, None)
     rng = np.random.default_rng(seed)
-    x0[free, 2] += perturbation * rng.standard_normal(int(free.sum())) * (r[free] - rd) / (R - rd)
-    soft = dataclasses.replace(material, stretch_warp=min(material.stretch_warp, relax_stretch),
-                               stretch_weft=min(material.stretch_weft, relax_stretch))
-    relax = build_cloth_model(p2, tris, soft)
-    gravity = Gravity(relax, (0.0, 0.0, -STANDARD_GRAVITY))
-    dynamic = [MembraneForce(relax, projected=True), BendingForce(relax, psd=True), gravity,
-               MassDamping(relax, damping)]
-    cons = VertexConstraints.free(relax.n_vertices)
-    cons.fix(held)
-    thickness = max(material.thickness, MIN_CONTACT_THICKNESS)
-    pedestal = pedestal_mesh(rd, -thickness)
-    collision = None
-    if collisions:
-        fixed = np.zeros(relax.n_vertices, dtype=bool)
-        fixed[held] = True
-        body = BodyCollider(*pedestal, thickness=thickness, friction=material.friction, fixed=fixed,
-                            gravity=(0.0, 0.0, -STANDARD_GRAVITY))
-        layers = SelfCollider(relax, thickness=thickness)
-        layers.ignore(held)
-        dynamic.append(layers)
-        collision = CollisionSet([layers, body])  # the body collider runs last
-    state = simulate(ImplicitEuler(relax, dynamic, max_newton=20), State(x0, np.zeros_like(x0)),
-                     relax_time, dt, constraints=cons, collision=collision)
-    model = build_cloth_model(p2, tris, material)
-    weight = STANDARD_GRAVITY * model.mass.sum()
-    terms = [MembraneForce(model), BendingForce(model)]
+    if mode is not None:
+        return amplitude * ramp * np.cos(mode * (phi - rng.uniform(0.0, 2 * np.pi)))
+    n = np.arange(2, 13)
+    a, phase = rng.standard_normal(len(n)), rng.uniform(0.0, 2 * np.pi, len(n))
 
-    def polish(start: np.ndarray, constraints: VertexConstraints, forces: list) -> np.ndarray:
-        return equilibrium(model, forces, start, constraints, loads=[gravity], force_scale=weight,
+    def wave(t: np.ndarray) -> np.ndarray:
+        return np.cos(np.outer(t, n) + phase) @ a
+
+    peak = np.abs(wave(np.linspace(0.0, 2 * np.pi, 720, endpoint=False))).max()
+    return amplitude * ramp * wave(phi) / peak
+
+
+@dataclass
+class DrapeStart:
+    """One start of the fold search: its perturbation ("seed 3" or "mode 7") and the drape it gave."""
+
+    start: str
+    drape_coefficient: float
+    nodes: int
+    energy_J: float  # gravity + membrane + bending of the final shape (flat specimen: 0)
+    static_converged: bool
+    polished: bool
+    inside_pedestal: int
+    crossing_pairs: int
+    positions: np.ndarray = field(repr=False)
+
+    def figures(self) -> dict:
+        return {"start": self.start, "drape_coefficient": self.drape_coefficient, "nodes": self.nodes,
+                "energy_J": self.energy_J, "static_converged": self.static_converged,
+                "polished": self.polished}
+
+
+class _Drape:
+    """The specimen, its soft and real models and collision set: drapes one initial shape at a time."""
+
+    def __init__(self, material: Material, R: float, rd: float, h: float, edge_size: float | None,
+                 relax_stretch: float, damping: float, collisions: bool):
+        self.R, self.rd, self.material, self.collisions = R, rd, material, collisions
+        self.p2, tris = disc_mesh(R, rd, h, edge_size)
+        r = np.hypot(self.p2[:, 0], self.p2[:, 1])
+        self.held = np.flatnonzero(r <= rd * (1 + 1e-9))
+        self.rim = np.flatnonzero(r >= R * (1 - 1e-9))
+        self.free = r > rd * (1 + 1e-9)
+        soft = dataclasses.replace(material, stretch_warp=min(material.stretch_warp, relax_stretch),
+                                   stretch_weft=min(material.stretch_weft, relax_stretch))
+        self.relax = build_cloth_model(self.p2, tris, soft)
+        self.model = build_cloth_model(self.p2, tris, material)
+        self.gravity = Gravity(self.relax, (0.0, 0.0, -STANDARD_GRAVITY))
+        self.dynamic = [MembraneForce(self.relax, projected=True), BendingForce(self.relax, psd=True),
+                        self.gravity, MassDamping(self.relax, damping)]
+        self.terms = [MembraneForce(self.model), BendingForce(self.model)]
+        self.thickness = max(material.thickness, MIN_CONTACT_THICKNESS)
+        self.pedestal = pedestal_mesh(rd, -self.thickness)
+
+    def _polish(self, start: np.ndarray, constraints: VertexConstraints, forces: list) -> np.ndarray:
+        weight = STANDARD_GRAVITY * self.model.mass.sum()
+        return equilibrium(self.model, forces, start, constraints, loads=[self.gravity], force_scale=weight,
                            what="Cusick drape", max_iter=150)
 
-    x, converged = state.x, False
-    if collisions:
-        layers.begin_step(state.x, state.v, dt, VertexConstraints.free(model.n_vertices))
-        try:
-            x = _polish_on_pedestal(polish, body, state.x, free, held, thickness, terms + [layers])
-            converged = True
-        except SolverDivergence:
-            pass
-    if not converged:  # without collisions, or where the contacts stall Newton (the fault check decides)
-        try:
-            x = polish(state.x, fixed_constraints(model.n_vertices, held), terms)
-            converged = True
-        except SolverDivergence:
-            x = state.x
-    if not np.all(np.isfinite(x)):
-        raise SolverDivergence("Cusick drape: non-finite positions")
+    def faults(self, pos: np.ndarray) -> tuple[int, int]:
+        """Vertices inside the pedestal and crossing triangle pairs of a shape."""
+        return count_inside(pos, *self.pedestal), count_intersecting_triangle_pairs(pos, self.model.triangles)
 
-    def faults(pos: np.ndarray) -> tuple[int, int]:
-        return count_inside(pos, *pedestal), count_intersecting_triangle_pairs(pos, model.triangles)
+    def run(self, start: str, heights: np.ndarray, relax_time: float, dt: float) -> DrapeStart:
+        """Relax from the flat specimen lifted by `heights`, polish statically, measure."""
+        n = self.model.n_vertices
+        x0 = lift(self.p2)
+        x0[:, 2] += heights * self.free
+        cons = VertexConstraints.free(n)
+        cons.fix(self.held)
+        dynamic, collision = list(self.dynamic), None
+        if self.collisions:
+            fixed = np.zeros(n, dtype=bool)
+            fixed[self.held] = True
+            body = BodyCollider(*self.pedestal, thickness=self.thickness, friction=self.material.friction,
+                                fixed=fixed, gravity=(0.0, 0.0, -STANDARD_GRAVITY))
+            layers = SelfCollider(self.relax, thickness=self.thickness)
+            layers.ignore(self.held)
+            dynamic.append(layers)
+            collision = CollisionSet([layers, body])  # the body collider runs last
+        stepper = ImplicitEuler(self.relax, dynamic, max_newton=20)
+        try:
+            state = simulate(stepper, State(x0, np.zeros_like(x0)), relax_time, dt, constraints=cons,
+                             collision=collision)
+        except SolverDivergence:  # a fold snapping through at the fine edge: once more in quarter steps
+            dt *= 0.25
+            state = simulate(stepper, State(x0, np.zeros_like(x0)), relax_time, dt, constraints=cons,
+                             collision=collision)
+        x, converged = state.x, False
+        if self.collisions:
+            layers.begin_step(state.x, state.v, dt, VertexConstraints.free(n))
+            try:
+                x = _polish_on_pedestal(self._polish, body, state.x, self.free, self.held, self.thickness,
+                                        self.terms + [layers])
+                converged = True
+            except SolverDivergence:
+                pass
+        for retry in range(2):  # without contacts (the fault check decides), then after settling
+            if converged:
+                break
+            if retry:  # Newton stalled far from equilibrium: settle with the real material first
+                real = [MembraneForce(self.model, projected=True), BendingForce(self.model, psd=True),
+                        *self.dynamic[2:], *dynamic[len(self.dynamic):]]
+                try:
+                    state = simulate(ImplicitEuler(self.model, real, max_newton=20), state,
+                                     state.t + SETTLE_TIME, dt, constraints=cons, collision=collision)
+                except SolverDivergence:
+                    break  # the relaxed state is measured
+            try:
+                x = self._polish(state.x, fixed_constraints(n, self.held), self.terms)
+                converged = True
+            except SolverDivergence:
+                x = state.x
+        if not np.all(np.isfinite(x)):
+            raise SolverDivergence("Cusick drape: non-finite positions")
+        polished = converged
+        inside, crossing = self.faults(x)
+        if self.collisions and converged:
+            relaxed = self.faults(state.x)
+            if inside > relaxed[0] or crossing > relaxed[1]:
+                x, polished, (inside, crossing) = state.x, False, relaxed
+        zero = np.zeros_like(x)
+        energy = sum(t.evaluate(x, zero, 0.0).energy for t in self.terms + [self.gravity])
+        a_s = shadow_area(x, self.model.triangles, self.R * 1.02)
+        a_d, a_big = np.pi * self.rd**2, np.pi * self.R**2
+        nodes, _ = count_nodes(x, self.rim)
+        return DrapeStart(start, float(100.0 * (a_s - a_d) / (a_big - a_d)), nodes, float(energy), converged,
+                          polished, inside, crossing, x)
 
-    polished = converged
-    inside, crossing = faults(x)
-    if collisions and converged:
-        relaxed = faults(state.x)
-        if inside > relaxed[0] or crossing > relaxed[1]:
-            x, polished, (inside, crossing) = state.x, False, relaxed
-    a_s = shadow_area(x, model.triangles, R * 1.02)
-    a_d, a_big = np.pi * rd**2, np.pi * R**2
-    dc = 100.0 * (a_s - a_d) / (a_big - a_d)
-    nodes, rr = count_nodes(x, rim)
-    return CusickResult(float(dc), nodes, specimen_diameter, disc_diameter, converged, model.n_vertices,
-                        inside, crossing, polished, x, model.triangles, rr)
+
+def _fold_search(drape: _Drape, seed: int, amplitude: float, relax_time: float, dt: float,
+                 max_starts: int) -> list[DrapeStart]:
+    """Starts from the seeded smooth field, then from n-fold modes next to the lowest-energy drape's
+    fold count (phases from the seed), until no neighbouring count is left untried or lowers it."""
+    rng = np.random.default_rng(seed)
+    starts = [drape.run(f"seed {seed}", smooth_perturbation(drape.p2, drape.rd, drape.R, amplitude, seed),
+                        relax_time, dt)]
+    tried = {starts[0].nodes}
+    while len(starts) < max_starts:
+        best = _lowest(starts)
+        todo = [n for n in (best.nodes - 1, best.nodes + 1) if n >= 3 and n not in tried]
+        if not todo:
+            break
+        n = todo[0]
+        tried.add(n)
+        heights = smooth_perturbation(drape.p2, drape.rd, drape.R, amplitude, int(rng.integers(2**31)), n)
+        starts.append(drape.run(f"mode {n}", heights, relax_time, dt))
+        tried.add(starts[-1].nodes)
+    return starts
+
+
+def _lowest(starts: list[DrapeStart]) -> DrapeStart:
+    """The drape of lowest energy among the polished ones (all, where none was)."""
+    polished = [s for s in starts if s.polished] or starts
+    return min(polished, key=lambda s: s.energy_J)
+
+
+def cusick_test(material: Material, *, specimen_diameter: float = 0.30, disc_diameter: float = DISC_DIAMETER,
+                h: float = 0.015, seed: int = 0, mode: int | None = None, perturbation: float = 1e-3,
+                relax_time: float = 1.5, dt: float = 0.02, damping: float = 6.0, relax_stretch: float = 100.0,
+                collisions: bool = True, edge_size: float | None = None, max_starts: int = 4) -> CusickResult:
+    """Drape a disc specimen (mesh size h, m; edge_size at the disc edge, default h/5) on the support
+    disc and measure DC and nodes.
+
+    mode = n: one start from the n-fold mode; else the fold search (max_starts = 1: the seeded
+    smooth start only). collisions=False drapes without the pedestal and self-collision.
+    """
+    R, rd = 0.5 * specimen_diameter, 0.5 * disc_diameter
+    edge_size = EDGE_RATIO * h if edge_size is None else edge_size
+    drape = _Drape(material, R, rd, h, edge_size, relax_stretch, damping, collisions)
+    if mode is not None:
+        heights = smooth_perturbation(drape.p2, rd, R, perturbation, seed, mode)
+        starts = [drape.run(f"mode {mode}", heights, relax_time, dt)]
+    else:
+        starts = _fold_search(drape, seed, perturbation, relax_time, dt, max_starts)
+    best = _lowest(starts)
+    _, rr = count_nodes(best.positions, drape.rim)
+    return CusickResult(best.drape_coefficient, best.nodes, specimen_diameter, disc_diameter,
+                        best.static_converged, drape.model.n_vertices, best.inside_pedestal,
+                        best.crossing_pairs, best.polished, best.energy_J, starts, best.positions,
+                        drape.model.triangles, rr)

@@ -50,24 +50,33 @@ def strip_mesh(length: float, width: float, nx: int, ny: int, rotation_deg: floa
     return out["vertices"], out["triangles"]
 
 
-def disc_mesh(radius: float, inner_radius: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+def disc_mesh(radius: float, inner_radius: float, h: float, edge_size: float | None = None,
+              grading: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
     """A disc of `radius` meshed with edge size ~h, with vertices on the circle `inner_radius`.
 
     Quality Delaunay (min angle 30 deg) via the triangle package; the inner circle is a
-    constraint so that a clamp disc's edge is made of mesh edges.
+    constraint so that a clamp disc's edge is made of mesh edges. With `edge_size`, that circle
+    gets vertices every edge_size and rings of vertices outside it grade the size by `grading`
+    per ring up to h (a clamped edge's boundary layer).
     """
-    def circle(r: float) -> np.ndarray:
-        n = max(8, int(np.ceil(2 * np.pi * r / h)))
+    def circle(r: float, size: float) -> np.ndarray:
+        n = max(8, int(np.ceil(2 * np.pi * r / size)))
         t = np.arange(n) * 2 * np.pi / n
         return np.column_stack([r * np.cos(t), r * np.sin(t)])
 
-    outer, inner = circle(radius), circle(inner_radius)
+    outer, inner = circle(radius, h), circle(inner_radius, h if edge_size is None else edge_size)
     no, ni = len(outer), len(inner)
     seg = np.concatenate([
         np.column_stack([np.arange(no), (np.arange(no) + 1) % no]),
         no + np.column_stack([np.arange(ni), (np.arange(ni) + 1) % ni]),
     ])
+    rings = [outer, inner]
+    r, size = inner_radius, edge_size
+    while size is not None and size * grading < h and r + size * grading < radius - h:
+        r += size
+        size *= grading
+        rings.append(circle(r, size))
     area = 0.5 * h * h  # about sqrt(3)/4 h^2 per equilateral triangle, with some slack
-    out = triangle.triangulate({"vertices": np.concatenate([outer, inner]), "segments": seg},
+    out = triangle.triangulate({"vertices": np.concatenate(rings), "segments": seg},
                                f"pq30a{area:.12f}Q")
     return out["vertices"], out["triangles"]
