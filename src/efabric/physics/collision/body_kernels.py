@@ -5,12 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import (
-    closest_on_triangle,
-    distance_to_weighted,
-    earliest_contact,
-    pseudo_normal,
-)
+from efabric.physics.collision.geometry import closest_by_index, earliest_contact, pseudo_normal
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -25,20 +20,21 @@ def nearest_surface(points, active, V, tris, face_n, edge_n, vert_n, lo, hi, cel
     normal = np.zeros((n, 3))
     stamp = np.full(tris.shape[0], -1, dtype=np.int64)
     buf = np.empty(tris.shape[0], dtype=np.int64)
+    qlo, qhi = np.empty(3), np.empty(3)  # filled in place: a new array per point costs an allocation
     for i in range(n):
         if not active[i]:
             continue
         p = points[i]
-        found = query_box(p - radius, p + radius, lo, hi, cell, start, items, stamp, i, buf)
+        for d in range(3):
+            qlo[d], qhi[d] = p[d] - radius, p[d] + radius
+        found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, i, buf)
         best = radius
         for j in range(found):
             k = buf[j]
-            a, b, c = V[tris[k, 0]], V[tris[k, 1]], V[tris[k, 2]]
-            wa, wb, wc = closest_on_triangle(p, a, b, c)
-            d = distance_to_weighted(p, a, b, c, wa, wb, wc)
+            wa, wb, wc, d = closest_by_index(points, i, V, tris[k, 0], tris[k, 1], tris[k, 2])
             if d < best:
                 best = d
-                q = wa * a + wb * b + wc * c
+                q = wa * V[tris[k, 0]] + wb * V[tris[k, 1]] + wc * V[tris[k, 2]]
                 pn = pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n)
                 side = 1.0 if (p - q) @ pn >= 0.0 else -1.0
                 tri[i] = k
@@ -62,11 +58,12 @@ def swept_contact(x0, x1, active, V0, V1, tris, lo, hi, cell, start, items, tol)
     stamp = np.full(tris.shape[0], -1, dtype=np.int64)
     buf = np.empty(tris.shape[0], dtype=np.int64)
     roots = np.empty(3)
+    qlo, qhi = np.empty(3), np.empty(3)
     for i in range(n):
         if not active[i]:
             continue
-        qlo = np.minimum(x0[i], x1[i]) - tol
-        qhi = np.maximum(x0[i], x1[i]) + tol
+        for d in range(3):
+            qlo[d], qhi[d] = min(x0[i, d], x1[i, d]) - tol, max(x0[i, d], x1[i, d]) + tol
         found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, i, buf)
         best = 2.0
         for j in range(found):

@@ -7,29 +7,28 @@ from numba import njit
 
 
 @njit(cache=True)
-def closest_on_triangle(p, a, b, c):
-    """Barycentric weights (wa, wb, wc) of the point of triangle abc closest to p.
+def _closest_weights(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Barycentric weights (wa, wb, wc) of the point of triangle abc closest to p, in scalars.
 
     Voronoi-region walk of Ericson, Real-Time Collision Detection (2005) 5.1.5; weights that
-    are exactly zero mark the edge or vertex region (used to pick the pseudo-normal). Written
-    in scalars: small temporary arrays would cost a heap allocation each in Numba.
+    are exactly zero mark the edge or vertex region (used to pick the pseudo-normal).
     """
-    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    acx, acy, acz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
-    d1 = abx * (p[0] - a[0]) + aby * (p[1] - a[1]) + abz * (p[2] - a[2])
-    d2 = acx * (p[0] - a[0]) + acy * (p[1] - a[1]) + acz * (p[2] - a[2])
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    d1 = abx * (px - ax) + aby * (py - ay) + abz * (pz - az)
+    d2 = acx * (px - ax) + acy * (py - ay) + acz * (pz - az)
     if d1 <= 0.0 and d2 <= 0.0:
         return 1.0, 0.0, 0.0
-    d3 = abx * (p[0] - b[0]) + aby * (p[1] - b[1]) + abz * (p[2] - b[2])
-    d4 = acx * (p[0] - b[0]) + acy * (p[1] - b[1]) + acz * (p[2] - b[2])
+    d3 = abx * (px - bx) + aby * (py - by) + abz * (pz - bz)
+    d4 = acx * (px - bx) + acy * (py - by) + acz * (pz - bz)
     if d3 >= 0.0 and d4 <= d3:
         return 0.0, 1.0, 0.0
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         t = d1 / (d1 - d3)
         return 1.0 - t, t, 0.0
-    d5 = abx * (p[0] - c[0]) + aby * (p[1] - c[1]) + abz * (p[2] - c[2])
-    d6 = acx * (p[0] - c[0]) + acy * (p[1] - c[1]) + acz * (p[2] - c[2])
+    d5 = abx * (px - cx) + aby * (py - cy) + abz * (pz - cz)
+    d6 = acx * (px - cx) + acy * (py - cy) + acz * (pz - cz)
     if d6 >= 0.0 and d5 <= d6:
         return 0.0, 0.0, 1.0
     vb = d5 * d2 - d1 * d6
@@ -45,12 +44,23 @@ def closest_on_triangle(p, a, b, c):
 
 
 @njit(cache=True)
-def distance_to_weighted(p, a, b, c, wa, wb, wc):
-    """|p - (wa a + wb b + wc c)|, in scalars."""
-    dx = p[0] - (wa * a[0] + wb * b[0] + wc * c[0])
-    dy = p[1] - (wa * a[1] + wb * b[1] + wc * c[1])
-    dz = p[2] - (wa * a[2] + wb * b[2] + wc * c[2])
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
+def closest_on_triangle(p, a, b, c):
+    """Barycentric weights (wa, wb, wc) of the point of triangle abc closest to p (Ericson 5.1.5)."""
+    return _closest_weights(p[0], p[1], p[2], a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2])
+
+
+@njit(cache=True)
+def closest_by_index(P, i, V, ia, ib, ic):
+    """Weights (wa, wb, wc) and distance of the point of triangle V[ia] V[ib] V[ic] closest to
+    P[i], by index: row views and temporary vectors cost numba a heap operation each, and this
+    runs for every candidate pair."""
+    wa, wb, wc = _closest_weights(P[i, 0], P[i, 1], P[i, 2], V[ia, 0], V[ia, 1], V[ia, 2],
+                                  V[ib, 0], V[ib, 1], V[ib, 2], V[ic, 0], V[ic, 1], V[ic, 2])
+    d2 = 0.0
+    for k in range(3):
+        g = P[i, k] - (wa * V[ia, k] + wb * V[ib, k] + wc * V[ic, k])
+        d2 += g * g
+    return wa, wb, wc, np.sqrt(d2)
 
 
 @njit(cache=True)

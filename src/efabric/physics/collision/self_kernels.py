@@ -6,12 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import (
-    closest_on_triangle,
-    coplanar_times,
-    distance_to_weighted,
-    earliest_contact,
-)
+from efabric.physics.collision.geometry import closest_by_index, coplanar_times, earliest_contact
 
 
 @njit(cache=True)
@@ -40,12 +35,11 @@ def vf_proximity(x, tris, cand_v, cand_t, radius):
         i, k = cand_v[q], cand_t[q]
         if _apart(x, x, (i,), (tris[k, 0], tris[k, 1], tris[k, 2]), radius):
             continue
-        p = x[i]
-        a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
-        wa, wb, wc = closest_on_triangle(p, a, b, c)
-        d = distance_to_weighted(p, a, b, c, wa, wb, wc)
+        wa, wb, wc, d = closest_by_index(x, i, x, tris[k, 0], tris[k, 1], tris[k, 2])
         if d >= radius:
             continue
+        p = x[i]
+        a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
         q_ = wa * a + wb * b + wc * c
         fn = np.cross(b - a, c - a)
         fn = fn / np.sqrt((fn * fn).sum())
