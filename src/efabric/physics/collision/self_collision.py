@@ -164,10 +164,7 @@ class SelfCollider:
         pv, pt, w, _, n_vf = vf_proximity(x, self.tris, c.vt_vertex, c.vt_triangle, radius)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
-        t = x[self.tris[self.edge_tri]]
-        face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-300)
-        e1, e2, s, u, n_ee = ee_proximity(x, e, face, c.ee_first, c.ee_second, radius)
+        e1, e2, s, u, n_ee = ee_proximity(x, e, self.tris, self.edge_tri, c.ee_first, c.ee_second, radius)
         idx = np.concatenate([idx_vf, np.column_stack([e[e1], e[e2]])]).astype(np.int64)
         coef = np.concatenate([coef_vf, np.column_stack([1.0 - s, s, -(1.0 - u), -u])])
         return self._kept(idx, coef, np.concatenate([n_vf, n_ee]))

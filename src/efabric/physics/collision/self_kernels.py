@@ -227,10 +227,18 @@ def ee_ccd(x0, x1, edges, e1, e2, tol):
 
 
 @njit(cache=True)
-def ee_proximity(x, edges, edge_normal, e1, e2, radius):
+def _face_normal(x, ia, ib, ic):
+    """(b - a) x (c - a) of triangle x[ia] x[ib] x[ic], not normalised, in scalars."""
+    ux, uy, uz = x[ib, 0] - x[ia, 0], x[ib, 1] - x[ia, 1], x[ib, 2] - x[ia, 2]
+    vx, vy, vz = x[ic, 0] - x[ia, 0], x[ic, 1] - x[ia, 1], x[ic, 2] - x[ia, 2]
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+
+@njit(cache=True)
+def ee_proximity(x, edges, tris, edge_tri, e1, e2, radius):
     """Candidate edge pairs closer than `radius` at interior points of both, not side by side
-    within one surface (|n . edge_normal| >= 0.5 for the first edge's face normal):
-    (e1, e2, s, u, unit n from the second edge's point to the first's)."""
+    within one surface (|n . face normal| >= 0.5 for the face normal of the first edge's triangle
+    edge_tri[e1]): (e1, e2, s, u, unit n from the second edge's point to the first's)."""
     first, second, ss, uu = _edge_pair_lists()
     nn = [np.zeros(3)]
     nn.pop()
@@ -257,8 +265,9 @@ def ee_proximity(x, edges, edge_normal, e1, e2, radius):
         d = np.sqrt(gx * gx + gy * gy + gz * gz)
         if d >= radius or d <= 1e-12:
             continue
-        en = e1[k]
-        if abs(gx * edge_normal[en, 0] + gy * edge_normal[en, 1] + gz * edge_normal[en, 2]) < 0.5 * d:
+        t = edge_tri[e1[k]]
+        fx, fy, fz = _face_normal(x, tris[t, 0], tris[t, 1], tris[t, 2])
+        if abs(gx * fx + gy * fy + gz * fz) < 0.5 * d * np.sqrt(fx * fx + fy * fy + fz * fz):
             continue
         n = np.array([gx, gy, gz]) / d
         first.append(e1[k])
