@@ -107,3 +107,23 @@ def test_edge_edge_crossing_is_stopped():
     # B's bottom edge still passes above A's edge where they cross (x = y = 0)
     assert 0.5 * (x[3, 2] + x[4, 2]) > 0.5 * (x[0, 2] + x[1, 2])
     assert np.allclose((out * model.mass[:, None]).sum(axis=0), (v * model.mass[:, None]).sum(axis=0))
+
+
+def test_one_broad_phase_serves_the_step_and_gives_what_a_fresh_one_gives():
+    model, x, n = two_sheets(gap=0.005)
+    rng = np.random.default_rng(5)
+    x = x + rng.normal(scale=1e-3, size=x.shape)
+    v = rng.normal(scale=0.05, size=x.shape)
+    v[n:, 2] -= 0.6  # the upper sheet comes down onto the lower one within the step
+    x1 = x + DT * v
+    reused = SelfCollider(model, thickness=THICK)
+    reused.begin_step(x, v, DT, None)
+    small = x + 0.1 * DT * v  # a motion inside the begin-of-step boxes: no new broad phase
+    out_small = reused.end_step(x, small, v, DT)
+    assert reused.stats["broad_phases"] == 1
+    out = reused.end_step(x, x1, v, DT)  # 1 cm of motion: beyond them, a new one
+    assert reused.stats["broad_phases"] == 2 and reused.stats["impulses"] > 0
+    for motion, got in ((small, out_small), (x1, out)):
+        fresh = SelfCollider(model, thickness=THICK)
+        want = fresh.end_step(x, motion, v, DT)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
