@@ -6,7 +6,9 @@ import json
 import time
 from pathlib import Path
 
+from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
+from efabric.garment.garmentcode import garmentcode_garment
 from efabric.garment.job import PreparedGarment, run_dressing
 from efabric.garment.scene import Scene
 from efabric.patterns.mesh import mesh_quality
@@ -80,3 +82,20 @@ def run_demo(garment: str, out: str, duration: float = 8.0, progress=None) -> di
     summary["pattern"] = patterns
     (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def run_garmentcode_demo(
+    spec: str | Path, body: str | Path, out: str, duration: float = 5.0, spacing: float = 0.06,
+    lift: float = 0.1, wrap: float | None = 0.02, material: str = "jersey-knit", progress=None,
+) -> dict:
+    """A GarmentCode specification dressed on a GarmentCode body (metres, y up) in the demo's
+    scene: panels by their own transforms, `lift` m higher and wrapped around the body at `wrap`
+    m; writes out/<spec>.trj, out/<spec>.png and out/summary.json (docs/dressing.md)."""
+    scene = demo_scene("dress", duration)
+    scene.garment.spacing = spacing
+    scene.materials.default = material
+    garment, placements = garmentcode_garment(spec, spacing=spacing, lift=lift, wrap=wrap)
+    avatar = load_avatar(body, units="m", up="y", recentre=False)
+    label = Path(spec).stem.removesuffix("_specification")
+    return run_dressing(garment, avatar, scene, Path(out), placements=placements, progress=progress,
+                        label=label)

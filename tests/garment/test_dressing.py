@@ -64,3 +64,18 @@ def test_two_seamed_rectangles_close_into_a_tube():
     kept = rep == np.arange(len(rep))
     assert kept.sum() == run.model.n_vertices and np.all(kept[rep])
     assert np.array_equal(run.original_positions()[rep], run.original_positions())
+
+
+def test_partners_placed_together_are_merged_before_the_first_step():
+    # panels laid out edge to edge (GarmentCode's centre seams): those partners are one particle
+    # from the start, the others still open
+    body = _cylinder_body()
+    cloth = _tube(body)
+    x = cloth.positions.copy()
+    a, b = cloth.seam_pairs[:7].T  # the first side seam, placed shut
+    x[b] = x[a]
+    placed = GarmentCloth(cloth.model, x, cloth.seam_pairs, cloth.belt, cloth.offsets)
+    run = Dresser(placed, body.vertices, body.faces, Scene()).run
+    assert run.merges == 1 and run.state.t == 0.0
+    assert run.model.n_vertices == cloth.model.n_vertices - 7
+    assert len(run.pairs) == len(cloth.seam_pairs) - 7

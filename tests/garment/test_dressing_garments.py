@@ -7,11 +7,14 @@ import pytest
 from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
 from efabric.demo import demo_scene
-from efabric.garment.assemble import place_garment
+from efabric.garment.assemble import assemble_garment, place_garment
+from efabric.garment.dressing import Dresser
 from efabric.garment.garmentcode import garmentcode_garment
 from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.garment.seaming import seam_gaps
 from efabric.patterns.pipeline import prepare_garment
-from efabric.physics.collision.checks import count_inside
+from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
+from efabric.physics.material import load_material
 
 
 @pytest.mark.parametrize("garment", ["skirt", "dress"])
@@ -48,3 +51,54 @@ def test_garmentcode_panels_are_placed_around_the_garmentcode_body(real_data):
         flat = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
         placed = np.linalg.norm(positions[name][e[:, 0]] - positions[name][e[:, 1]], axis=1)
         np.testing.assert_allclose(placed, flat, atol=1e-9)
+
+
+def _pencil_dress_on_mean_all(folder, material="cotton-shirting", **options):
+    garment, placements = garmentcode_garment(folder / "dress_pencil_specification.json", spacing=0.06,
+                                              **options)
+    body = load_avatar(folder / "mean_all.obj", units="m", up="y", recentre=False)
+    positions = place_garment(garment.meshes, placements, body)
+    fabric = load_material(material)
+    cloth = assemble_garment(garment.meshes, garment.seams, {n: fabric for n in garment.meshes}, positions)
+    return garment, body, positions, cloth
+
+
+def test_garmentcode_panels_wrapped_around_the_body_start_nearer_their_partners(real_data):
+    folder = real_data / "garmentcode"
+    _, body, flat, flat_cloth = _pencil_dress_on_mean_all(folder)
+    _, _, wrapped, cloth = _pencil_dress_on_mean_all(folder, wrap=0.02)
+    x = np.concatenate(list(wrapped.values()))
+    assert count_inside(x, body.vertices, body.faces) == 0
+    axis = np.mean([body.landmarks[k][:2] for k in ("neck", "waist", "hip")], axis=0)
+    for name, p in wrapped.items():
+        if "front" in name or "ftorso" in name:
+            assert p[:, 1].max() < axis[1]
+        else:
+            assert p[:, 1].min() > axis[1]
+        np.testing.assert_allclose(p[:, 2], flat[name][:, 2])  # heights kept
+    # GarmentCode's planes put side seams 45-55 cm apart; on the body they start within 31 cm
+    before = seam_gaps(flat_cloth.positions, flat_cloth.seam_pairs)
+    after = seam_gaps(cloth.positions, cloth.seam_pairs)
+    assert before.max() > 0.5 and after.max() < 0.31
+    assert np.quantile(after, 0.9) < 0.5 * np.quantile(before, 0.9)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="2-5 cloth vertices of the armholes end in the armpit creases of the "
+                   "A-posed body, where the body's proximity response pushes them through the other "
+                   "surface (docs/dressing.md)")
+def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data):
+    # GarmentCode's own panel transforms, wrapped around the body, 10 cm higher so that the
+    # shoulder seams meet above the shoulders; a knit (the skirt has no ease at the hips); the
+    # demo's scene over 5 s
+    _, body, _, cloth = _pencil_dress_on_mean_all(real_data / "garmentcode", "jersey-knit", lift=0.1,
+                                                  wrap=0.02)
+    scene = demo_scene("dress", duration=5.0)
+    dresser = Dresser(cloth, body.vertices, body.faces, scene)
+    dresser.simulate(scene.simulation.duration, scene.simulation.time_step, scene.simulation.frame_rate,
+                     drape_dt=scene.simulation.drape_time_step)
+    x = dresser.run.state.x
+    assert x[:, 2].max() > body.landmarks["armpit"][2]  # hangs from the shoulders, not slid off
+    assert dresser.largest_seam_gap() < 1e-3
+    assert count_inside(x, body.vertices, body.faces) == 0
+    assert count_intersecting_triangle_pairs(x, dresser.run.model.triangles) == 0

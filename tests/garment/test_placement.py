@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from efabric.garment.body_profile import enclosing_ellipse
-from efabric.garment.placement import Placement, place_piece
+from efabric.garment.body_profile import enclosing_ellipse, torso_profile
+from efabric.garment.placement import Placement, place_piece, wrap_around_body
 from efabric.physics.grid import rectangle_mesh
 
 
@@ -79,3 +79,50 @@ def test_a_girth_enlarges_the_ellipse_so_front_and_back_do_not_overlap():
     # the two pieces' side edges stay apart: the gap is the girth's 10 % spread over two sides
     ends = np.arctan2(front[:, 1], front[:, 0]).max(), np.arctan2(back[:, 1], back[:, 0]).min()
     assert 0.0 < ends[1] - ends[0]
+
+
+def test_wrapped_panel_keeps_heights_and_row_lengths_at_the_clearance():
+    # a flat 0.4 x 0.3 panel in the plane y = -0.5 in front of a cylinder of radius 0.15, bent
+    # around it: every point at radius 0.15 + 0.03, heights kept, arc length along a row = its x
+    body = cylinder_body()
+    v, _ = rectangle_mesh(0.4, 0.3, 8, 6)
+    flat = np.column_stack([v[:, 0] - 0.2, np.full(len(v), -0.5), v[:, 1] + 0.7])
+    x = wrap_around_body(flat, body, clearance=0.03)
+    np.testing.assert_allclose(np.hypot(x[:, 0], x[:, 1]), 0.18, rtol=2e-3)
+    np.testing.assert_allclose(x[:, 2], flat[:, 2])
+    angle = np.arctan2(x[:, 1], x[:, 0])
+    np.testing.assert_allclose(0.18 * (angle + np.pi / 2), flat[:, 0], atol=1e-3)
+    back = wrap_around_body(flat * [1, -1, 1], body, clearance=0.03)
+    assert np.all(back[:, 1] > 0)  # behind the body: +y, the person's left (+x) kept on +x
+    off = np.abs(flat[:, 0]) > 1e-6
+    assert np.all(np.sign(back[off, 0]) == np.sign(flat[off, 0]))
+
+
+def test_wrapped_pieces_wider_than_half_the_ellipse_grow_it_so_front_and_back_do_not_overlap():
+    body = cylinder_body()
+    v, _ = rectangle_mesh(0.8, 0.3, 16, 6)  # two of these exceed the 1.13 m circle at 3 cm clearance
+    front = np.column_stack([v[:, 0] - 0.4, np.full(len(v), -0.5), v[:, 1] + 0.7])
+    back = front * [1, -1, 1]
+    extent = np.array([[z, -0.4, 0.4] for z in np.linspace(0.7, 1.0, 31)])
+    xf = wrap_around_body(front, body, 0.03, extent)
+    xb = wrap_around_body(back, body, 0.03, extent)
+    radius = np.hypot(xf[:, 0], xf[:, 1])
+    quarter = 0.5 * np.pi * radius.mean()
+    assert quarter == pytest.approx(1.05 * 0.4, rel=1e-3)  # a quarter is the half width with 5 % ease
+    # the front stays on y < 0 and the back on y > 0 (sides at y = 0): no overlap
+    assert xf[:, 1].max() < 0 < xb[:, 1].min()
+
+
+def test_profile_below_the_hip_holds_the_hip():
+    # a wide "hip" cylinder above a narrow "leg": below the hip landmark the ellipse is the hip's
+    hip = trimesh.creation.cylinder(radius=0.18, height=0.4, sections=64)
+    hip.apply_translation([0.0, 0.0, 0.9])
+    leg = trimesh.creation.cylinder(radius=0.06, height=0.7, sections=32)
+    leg.apply_translation([0.0, 0.0, 0.35])
+    body = trimesh.util.concatenate([hip, leg])
+    profile = torso_profile(np.asarray(body.vertices), np.asarray(body.faces), np.zeros(2), 0.2, 1.0, 0.02,
+                            hold_below=0.8)
+    low = profile.z < 0.65
+    np.testing.assert_allclose(profile.a[low], 0.2, rtol=5e-3)
+    free = torso_profile(np.asarray(body.vertices), np.asarray(body.faces), np.zeros(2), 0.2, 1.0, 0.02)
+    assert free.a[low].max() < 0.1  # without the hold it follows the leg

@@ -103,6 +103,10 @@ class Dresser:
         self._build()
         # placement may leave points in the body (bands shorter than the fitted ellipse)
         run.state.x = self.body.project_out(run.state.x)[0]
+        # partners placed together (edges of panels laid out side by side) are one from the start
+        together = seam_gaps(run.state.x, run.pairs) < scene.seams.merge_distance
+        if together.any():
+            self._merge(together, scene.simulation.time_step)
 
     def _build(self) -> None:
         """Force terms, solver and collision handler for the current model."""

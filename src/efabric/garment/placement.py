@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from efabric.errors import ConfigError
-from efabric.garment.body_profile import enclosing_ellipse
+from efabric.garment.body_profile import enclosing_ellipse, torso_profile
 
+WRAP_EASE = 1.05  # a quarter of the ellipse a wrapped piece is bent onto / its half width
 SLOT_ANGLES = {"front": -np.pi / 2, "back": np.pi / 2, "left": 0.0, "right": np.pi}
 
 
@@ -27,7 +28,9 @@ class Placement:
     the gap between body and cloth; `anchor` is the piece x (grain frame) put on the slot, by
     default the middle of the piece; `girth` (m) is the least perimeter of the ellipse, so that
     pieces sharing it (a flared front and back) do not overlap; `transform` (4x4, metres)
-    replaces the automatic placement.
+    replaces the automatic placement, and with `wrap` the transformed piece is then bent around
+    the body (`wrap_around_body`) at `clearance`; `extent` rows (z, x_low, x_high) are the
+    horizontal extent of all the pieces wrapped together (default: this piece's own).
     """
 
     slot: str = "front"
@@ -37,6 +40,8 @@ class Placement:
     transform: tuple[tuple[float, ...], ...] | None = None
     anchor: float | None = None
     girth: float = 0.0
+    wrap: bool = False
+    extent: tuple[tuple[float, float, float], ...] = ()
 
 
 def grain_frame(points: np.ndarray, grain: tuple[float, float]) -> np.ndarray:
@@ -57,7 +62,10 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
         if t.shape != (4, 4):
             raise ConfigError("a placement transform must be a 4x4 matrix")
         h = np.column_stack([p, np.zeros(len(p)), np.ones(len(p))])
-        return (h @ t.T)[:, :3]
+        x = (h @ t.T)[:, :3]
+        if not placement.wrap:
+            return x
+        return wrap_around_body(x, avatar, placement.clearance, placement.extent or None)
     if placement.height not in avatar.landmarks:
         raise ConfigError(
             f"unknown landmark {placement.height!r} (avatar has: {', '.join(sorted(avatar.landmarks))})"
@@ -82,6 +90,28 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
     theta = ellipse.angle_at_arc(theta0, s)
     xy = ellipse.point(theta)
     return np.column_stack([xy, z])
+
+
+def wrap_around_body(
+    points: np.ndarray, avatar, clearance: float, extent: np.ndarray | None = None
+) -> np.ndarray:
+    """A piece laid out in a plane before or behind the body (3D points, n x 3) bent around it:
+    heights kept, each point's x offset from the body axis turned into arc length on the torso
+    ellipse at its height, `clearance` m from the body (legs held inside the hip's ellipse below
+    the hip landmark, shoulders inside the armpit's above the armpit landmark), the ellipse grown
+    where the pieces are wider, so that front and back pieces do not overlap at the sides.
+    `extent` rows (z, x_low, x_high): the horizontal extent of the pieces wrapped together
+    (default: these points')."""
+    x = np.asarray(points, dtype=float)
+    z = x[:, 2]
+    centre = _body_axis(avatar, float(z.mean()))
+    marks = avatar.landmarks
+    hold = {k: float(marks[m][2]) for k, m in (("hold_below", "hip"), ("hold_above", "armpit")) if m in marks}
+    profile = torso_profile(avatar.vertices, avatar.faces, centre, float(z.min()), float(z.max()), clearance,
+                            **hold)
+    ext = x[:, [2, 0, 0]] if extent is None else np.asarray(extent, dtype=float).reshape(-1, 3)
+    reach = np.maximum(ext[:, 2] - centre[0], centre[0] - ext[:, 1])
+    return profile.holding(ext[:, 0], reach, WRAP_EASE).wrap(x, front=bool(x[:, 1].mean() < centre[1]))
 
 
 def _body_axis(avatar, z: float) -> np.ndarray:
