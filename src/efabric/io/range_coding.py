@@ -4,12 +4,12 @@ The coder is a carry-propagating binary range coder in the style of LZMA's: 32-b
 probabilities adapted by 1/32 of the error after every decision. A signed integer is binarised as a
 zero flag, a sign, up to K unary magnitude decisions and an Exp-Golomb escape. Band fields
 (frames, vertices, 3) are coded frame by frame in the mesh-prediction order (efabric.io.mesh_prediction):
-on sparse bands one decision first says whether a vertex's three values are all zero; each value is
-coded in a context
-chosen from the magnitudes already decoded around it: the same vertex one sample earlier, its two
-predictor vertices and its previous coordinate. The decoder undoes the
-parallelogram prediction in the same pass. Residual-layer corrections are coded as one miss flag per
-(frame, vertex) with the misses of the vertex one frame earlier and of its predictors as context.
+on sparse bands one decision may first say whether a vertex's three values are all zero, and before
+those one decision whether a group of _GROUP vertices is (format version 4); each value is coded in a
+context chosen from the magnitudes already decoded around it: the same vertex one sample earlier, its
+two predictor vertices and its previous coordinate. The decoder undoes the parallelogram prediction
+in the same pass. Residual-layer corrections are coded as one miss flag per (frame, vertex) with the
+misses of the vertex one frame earlier and of its predictors as context, optionally after group flags.
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ fine), then add a sparse residual chunk that moves every vertex still farther th
 a grid fine enough to bring it inside. Grid: positions on a grid of 2 tol / sqrt(3), hierarchical
 temporal prediction (efabric.io.temporal_prediction), one chunk per level. The encoder decodes its own
 output and checks the maximum Euclidean vertex error before returning. Any prefix of whole chunks
-decodes. Versions 1 and 2 (zstd on byte planes instead of the range coder) still decode.
+decodes. Versions 1 and 2 (zstd on byte planes instead of the range coder) and 3 (no group
+decisions) still decode. decode() runs the band decoders and the inverse DWT in threads.
 """
 
 from __future__ import annotations
