@@ -85,8 +85,8 @@ def test_garmentcode_panels_wrapped_around_the_body_start_nearer_their_partners(
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="2-5 cloth vertices of the armholes end in the armpit creases of the "
-                   "A-posed body, where the body's proximity response pushes them through the other "
-                   "surface (docs/dressing.md)")
+                   "A-posed body (whose mesh crosses itself at the left armpit), where the body's "
+                   "proximity response pushes them through the other surface (docs/dressing.md)")
 def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data):
     # GarmentCode's own panel transforms, wrapped around the body, 10 cm higher so that the
     # shoulder seams meet above the shoulders; a knit (the skirt has no ease at the hips); the
