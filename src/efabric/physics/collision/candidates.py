@@ -47,6 +47,7 @@ def _overlap(lo, hi, i, tlo, thi, k):
 
 @njit(cache=True)
 def _edges_overlap(lo, hi, ia, ib, ic, id_):
+    """Do the boxes of edges (ia, ib) and (ic, id_), unions of their vertices' boxes, overlap?"""
     for d in range(3):
         if (min(lo[ia, d], lo[ib, d]) > max(hi[ic, d], hi[id_, d])
                 or min(lo[ic, d], lo[id_, d]) > max(hi[ia, d], hi[ib, d])):
@@ -153,7 +154,7 @@ def _inside(lo, hi, xa, xb, reach):
 class SelfBroadPhase:
     """The static part of the self-collision broad phase of a cloth with n vertices, triangles
     (m, 3), edges (e, 2) and one triangle of each edge (e,). The hierarchy is laid out at the
-    positions of the first sweep."""
+    positions of the first sweep. A vertex in no triangle takes part in no pair."""
 
     def __init__(self, n: int, triangles: np.ndarray, edges: np.ndarray, edge_triangle: np.ndarray):
         self.tris = np.ascontiguousarray(triangles, dtype=np.int64)
