@@ -53,10 +53,10 @@ def test_garmentcode_panels_are_placed_around_the_garmentcode_body(real_data):
         np.testing.assert_allclose(placed, flat, atol=1e-9)
 
 
-def _pencil_dress_on_mean_all(folder, material="cotton-shirting", **options):
+def _pencil_dress_on_mean_all(folder, material="cotton-shirting", body="mean_all", **options):
     garment, placements = garmentcode_garment(folder / "dress_pencil_specification.json", spacing=0.06,
                                               **options)
-    body = load_avatar(folder / "mean_all.obj", units="m", up="y", recentre=False)
+    body = load_avatar(folder / f"{body}.obj", units="m", up="y", recentre=False)
     positions = place_garment(garment.meshes, placements, body)
     fabric = load_material(material)
     cloth = assemble_garment(garment.meshes, garment.seams, {n: fabric for n in garment.meshes}, positions)
@@ -84,15 +84,13 @@ def test_garmentcode_panels_wrapped_around_the_body_start_nearer_their_partners(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="2-5 cloth vertices of the armholes end in the armpit creases of the "
-                   "A-posed body (whose mesh crosses itself at the left armpit), where the body's "
-                   "proximity response pushes them through the other surface (docs/dressing.md)")
 def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data):
-    # GarmentCode's own panel transforms, wrapped around the body, 10 cm higher so that the
-    # shoulder seams meet above the shoulders; a knit (the skirt has no ease at the hips); the
-    # demo's scene over 5 s
-    _, body, _, cloth = _pencil_dress_on_mean_all(real_data / "garmentcode", "jersey-knit", lift=0.1,
-                                                  wrap=0.02)
+    # GarmentCode's own panel transforms, wrapped around the T-posed mean body, 8 cm higher so
+    # that the shoulder seams meet above the shoulders; a knit (the skirt has no ease at the
+    # hips); the demo's scene over 5 s. (On the A-posed mean_all 2-5 armhole vertices end in the
+    # armpit creases, where that mesh crosses itself: docs/dressing.md.)
+    _, body, _, cloth = _pencil_dress_on_mean_all(real_data / "garmentcode", "jersey-knit", lift=0.08,
+                                                  wrap=0.02, body="mean_all_tpose")
     scene = demo_scene("dress", duration=5.0)
     dresser = Dresser(cloth, body.vertices, body.faces, scene)
     dresser.simulate(scene.simulation.duration, scene.simulation.time_step, scene.simulation.frame_rate,
