@@ -49,17 +49,34 @@ def demo(
     out: str = typer.Option("out", "-o", "--out", help="Folder for the results."),
     garment: str = typer.Option("skirt", help="Bundled garment: skirt or dress."),
     duration: float = typer.Option(8.0, help="Simulated seconds (seam joining, then draping)."),
+    garmentcode: Path | None = typer.Option(
+        None, "--garmentcode", help="Dress this GarmentCode specification (JSON) instead, on --body."),
+    body: Path | None = typer.Option(
+        None, "--body", help="Body mesh for --garmentcode: a GarmentCode body (metres, y up)."),
+    lift: float = typer.Option(0.1, help="With --garmentcode: raise every panel by this much, m."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    """Run the main job: bundled garment -> seamed, meshed pieces -> dressed on the default avatar."""
-    from efabric.demo import run_demo
+    """Run the main job: bundled garment -> seamed, meshed pieces -> dressed on the default avatar.
 
+    With --garmentcode and --body: a GarmentCode pattern wrapped around a GarmentCode body, in
+    jersey knit (docs/dressing.md, "GarmentCode patterns")."""
+    from efabric.demo import run_demo, run_garmentcode_demo
+    from efabric.errors import ConfigError
+
+    if (garmentcode is None) != (body is None):
+        raise ConfigError("--garmentcode and --body go together",
+                          item="--body" if body is None else "--garmentcode")
     bar, tick = _progress_bar(duration)
     with bar:
-        summary = run_demo(garment, out, duration, progress=tick)
+        if garmentcode is None:
+            summary = run_demo(garment, out, duration, progress=tick)
+        else:
+            summary = run_garmentcode_demo(garmentcode, body, out, duration, lift=lift, progress=tick)
     _report(summary, as_json)
     if not as_json:
-        print(f"wrote {out}/pattern.png, {out}/{garment}.trj, {out}/{garment}.png, {out}/summary.json")
+        name = summary["garment"]
+        pattern = f"{out}/pattern.png, " if garmentcode is None else ""
+        print(f"wrote {pattern}{out}/{name}.trj, {out}/{name}.png, {out}/summary.json")
 
 
 @app.command()

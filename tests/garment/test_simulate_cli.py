@@ -31,3 +31,26 @@ def test_bad_scene_is_one_line_and_exit_2(tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.toml" in lines[0] and "simulation.time_step" in lines[0]
     assert not Path(out).exists()
+
+
+def test_demo_dresses_a_garmentcode_pattern_on_a_garmentcode_body(tmp_path, real_data):
+    folder = real_data / "garmentcode"
+    out = tmp_path / "out"
+    args = ["demo", "--garmentcode", str(folder / "dress_pencil_specification.json"),
+            "--body", str(folder / "mean_all_tpose.obj"), "--duration", "0.05", "-o", str(out), "--json"]
+    run = subprocess.run([*EFABRIC, *args], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["garment"] == "dress_pencil" and summary["avatar_triangles"] > 40_000
+    assert summary["vertices"] > 500 and summary["simulated_seconds"] > 0.04
+    assert (out / "dress_pencil.trj").stat().st_size > 0 and (out / "dress_pencil.png").exists()
+
+
+def test_demo_garmentcode_needs_a_body(tmp_path):
+    out = tmp_path / "out"
+    run = subprocess.run([*EFABRIC, "demo", "--garmentcode", "spec.json", "-o", str(out)], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--body" in lines[0] and "go together" in lines[0]
+    assert not out.exists()
