@@ -93,8 +93,8 @@ def test_drape_coefficient_robust_to_the_perturbation():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="DC is not mesh-converged at a fixed fold count: feng-l207, "
-                   "6-fold start, gives 62.6 / 64.2 / 66.1 / 66.5 % at h = 2 / 1.5 / 1 / 0.75 cm (edge h/5, "
-                   "the last edge 1.5 mm); the bulk and the clamped-edge layer both drift (docs/lab.md)")
+                   "6-fold start, edge h/5, gives 62.0 / 64.9 % at h = 2 / 1 cm (without collisions 62.6 / "
+                   "64.2 / 66.1 / 66.5 % at h = 2 / 1.5 / 1 / 0.75 cm): bulk and edge layer, docs/lab.md")
 def test_drape_coefficient_stable_under_mesh_refinement():
     # The fold search keeps 6 folds for this fabric on every mesh tried, so the 6-fold start alone
     # (a fraction of the search's cost) checks the mechanics' convergence.
