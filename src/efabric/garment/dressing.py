@@ -20,6 +20,7 @@ from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import intersecting_triangle_pairs
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
+from efabric.physics.collision.untangle import untangle
 from efabric.physics.forces.bending import BendingForce
 from efabric.physics.forces.loads import Gravity, MassDamping, ScaledForce, Wind
 from efabric.physics.forces.membrane import MembraneForce
@@ -187,14 +188,23 @@ class Dresser:
         run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
 
     def _release_tangles(self) -> None:
-        """Once the seams are closed, let cloth that was left intersecting (partners pass by each
-        other while open seams are out of self-collision) pass back: the vertices of intersecting
-        triangles are out of self-collision until their triangles no longer cross, so membrane
-        and bending forces can pull the tangle straight. Checked every MERGE_EVERY steps, and
-        every step while a tangle is released."""
-        tangled = intersecting_triangle_pairs(self.run.state.x, self.run.model.triangles)
+        """Once the seams are closed, untangle cloth that was left intersecting (partners pass by
+        each other while open seams are out of self-collision): the intersection contour is shrunk
+        (`untangle`, then out of the body); the vertices of triangles that still cross are out of
+        self-collision until they no longer do, so membrane and bending forces can pull the rest
+        straight. Checked every MERGE_EVERY steps, and every step while a tangle is released."""
+        run = self.run
+        tangled = intersecting_triangle_pairs(run.state.x, run.model.triangles)
+        if len(tangled):
+            d = untangle(run.state.x, run.model.triangles, ~run.model.fixed,
+                         step=0.25 * self.scene.collision.thickness)
+            moved = np.any(d != 0.0, axis=1)
+            x = run.state.x + d
+            x[moved] = self.body.project_out(x[moved])[0]
+            run.state = State(x, run.state.v, run.state.t, run.state.info)
+            tangled = intersecting_triangle_pairs(run.state.x, run.model.triangles)
         if len(tangled) or self._released:
-            self.layers.ignore(np.unique(self.run.model.triangles[tangled.ravel()]))
+            self.layers.ignore(np.unique(run.model.triangles[tangled.ravel()]))
             self._released = bool(len(tangled))
 
     def _sewn(self, gaps: np.ndarray) -> np.ndarray:
