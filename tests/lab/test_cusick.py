@@ -117,7 +117,8 @@ def test_drape_coefficient_grows_with_bending_length():
 
 def test_cusick_cli_json(tmp_path):
     png = tmp_path / "top.png"
-    args = ["lab", "cusick", "-m", "wang-royal-target", "--mesh-size", "0.03", "--json", "--plot", str(png)]
+    args = ["lab", "cusick", "-m", "wang-royal-target", "--mesh-size", "0.03", "--max-starts", "1", "--json",
+            "--plot", str(png)]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)

@@ -329,16 +329,22 @@ def cusick_cmd(
     diameter: float = typer.Option(0.30, "--diameter", help="Specimen diameter, m (0.24, 0.30 or 0.36)."),
     h: float = typer.Option(0.015, "--mesh-size", help="Mesh edge length, m."),
     seed: int = typer.Option(0, help="Seed of the symmetry-breaking perturbation."),
+    max_starts: int = typer.Option(
+        4, "--max-starts", help="Drapes tried by the fold search (1: the seeded start only); the lowest-"
+        "energy one is measured."),
     collisions: bool = typer.Option(True, "--collisions/--no-collisions",
                                     help="Collide with the support pedestal and between folds."),
     plot: str = typer.Option("", "--plot", help="Write the top-view PNG here."),
     as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
 ) -> None:
     """Cusick drape test (BS 5058 / ISO 9073-9): drape coefficient, nodes, top view."""
+    from efabric.errors import ConfigError
     from efabric.lab.cusick import cusick_test
 
+    if max_starts < 1:
+        raise ConfigError(f"must be at least 1, got {max_starts}", item="--max-starts")
     result = cusick_test(_material(material), specimen_diameter=diameter, h=h, seed=seed,
-                         collisions=collisions)
+                         collisions=collisions, max_starts=max_starts)
     _finish(result, plot, as_json)
 
 
