@@ -110,7 +110,9 @@ def test_drape_coefficient_grows_with_bending_length():
     fabrics.sort(key=lambda f: f.bending_length())
     pick = [fabrics[i] for i in np.linspace(0, len(fabrics) - 1, 6).round().astype(int)]
     c = [np.sqrt(f.bending_length("warp") * f.bending_length("weft")) for f in pick]
-    dc = [cusick_test(f.material(), h=0.02).drape_coefficient for f in pick]
+    # One start per fabric (a quarter of the fold search's time): the search moves a DC by a few
+    # points, not the ranking (the full rig over 24 Feng fabrics: 0.928, bench/bench_lab_cusick.py).
+    dc = [cusick_test(f.material(), h=0.02, max_starts=1).drape_coefficient for f in pick]
     assert spearmanr(c, dc).statistic >= 0.9
     assert all(15 < d < 95 for d in dc)
 
