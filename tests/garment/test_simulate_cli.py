@@ -48,8 +48,8 @@ def test_demo_dresses_a_garmentcode_pattern_on_a_garmentcode_body(tmp_path, real
 
 def test_demo_garmentcode_needs_a_body(tmp_path):
     out = tmp_path / "out"
-    run = subprocess.run([*EFABRIC, "demo", "--garmentcode", "spec.json", "-o", str(out)], capture_output=True,
-                         text=True, timeout=120)
+    run = subprocess.run([*EFABRIC, "demo", "--garmentcode", "spec.json", "-o", str(out)],
+                         capture_output=True, text=True, timeout=120)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "--body" in lines[0] and "go together" in lines[0]
