@@ -19,13 +19,13 @@ import time
 import numpy as np
 
 from efabric.avatar.parametric import female, generate_body
+from efabric.lab.library import resolve_material
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 from efabric.physics.model import build_cloth_model
 
 DT = 1.0 / 60.0
@@ -40,7 +40,7 @@ def tube(avatar, n=100):
     a, b = hip.semi_axes + 0.002
     x = np.column_stack([hip.centre[0] + a * np.cos(theta), hip.centre[1] + b * np.sin(theta), z])
     rest = np.column_stack([p2[:, 0] * 2 * np.pi * a, p2[:, 1] * 1.0])
-    model = build_cloth_model(rest, tris, load_material("cotton-shirting"))
+    model = build_cloth_model(rest, tris, resolve_material("cotton-shirting"))
     return model, x
 
 

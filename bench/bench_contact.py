@@ -18,6 +18,7 @@ import time
 import numpy as np
 import trimesh
 
+from efabric.lab.library import resolve_material
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
 from efabric.physics.collision.combined import CollisionSet
@@ -26,7 +27,6 @@ from efabric.physics.forces.bending import BendingForce
 from efabric.physics.forces.loads import Gravity, MassDamping
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 from efabric.physics.model import build_cloth_model
 from efabric.physics.solvers.implicit import ImplicitEuler
 
@@ -40,7 +40,7 @@ def sheets(size, cells, heights):
     k = len(p2)
     model = build_cloth_model(np.concatenate([p2] * len(heights)),
                               np.concatenate([tris + i * k for i in range(len(heights))]),
-                              load_material("cotton-shirting"))
+                              resolve_material("cotton-shirting"))
     x = np.concatenate([np.column_stack([p2, np.full(k, z)]) for z in heights])
     return model, x
 

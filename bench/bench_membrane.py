@@ -10,17 +10,17 @@ import time
 
 import numpy as np
 
+from efabric.lab.library import resolve_material
 from efabric.physics.forces.loads import Gravity
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 from efabric.physics.model import build_cloth_model
 from efabric.physics.solvers.static import solve_static
 
 
 def _sheet(n: int):
     verts, tris = rectangle_mesh(1.0, 1.0, n - 1, n - 1)
-    model = build_cloth_model(verts, tris, load_material("sheet-bench"))
+    model = build_cloth_model(verts, tris, resolve_material("sheet-bench"))
     x = np.column_stack([verts, np.zeros(len(verts))])
     return model, x
 

@@ -51,16 +51,16 @@ def mean_edge_strain(x: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> floa
 
 def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max_newton: int,
                 merit: str, refresh: float) -> dict:
+    from efabric.lab.library import resolve_material
     from efabric.physics.forces.bending import BendingForce
     from efabric.physics.forces.loads import Gravity
     from efabric.physics.forces.membrane import MembraneForce
-    from efabric.physics.material import load_material
     from efabric.physics.model import build_cloth_model
     from efabric.physics.solvers.implicit import ImplicitEuler, simulate
     from efabric.physics.solvers.ode import integrate_ode
 
     verts, tris, pins, corner = sheet_mesh(n)
-    mat = load_material("sheet-bench")  # the values above
+    mat = resolve_material("sheet-bench")  # the values above
     fixed = np.zeros(len(verts), dtype=bool)
     fixed[pins] = True
     model = build_cloth_model(verts, tris, mat, fixed=fixed)

@@ -114,10 +114,10 @@ def implicit_drape(seconds: float, fps: float = 30.0) -> Animation | None:
     """A 1 m cotton sheet pinned at two corners falling under gravity, simulated by efabric's mechanics
     core (membrane + bending + gravity, ImplicitEuler) and recorded through a .trj file; None if absent."""
     try:
+        from efabric.lab.library import resolve_material
         from efabric.physics.forces.bending import BendingForce
         from efabric.physics.forces.loads import Gravity
         from efabric.physics.forces.membrane import MembraneForce
-        from efabric.physics.material import load_material
         from efabric.physics.model import build_cloth_model
         from efabric.physics.solvers.implicit import ImplicitEuler, simulate
     except ImportError:
@@ -126,7 +126,7 @@ def implicit_drape(seconds: float, fps: float = 30.0) -> Animation | None:
     n = len(v2)
     fixed = np.zeros(n, bool)
     fixed[[int(np.argmin(v2[:, 0] + v2[:, 1])), int(np.argmin(-v2[:, 0] + v2[:, 1]))]] = True
-    model = build_cloth_model(v2, tris, load_material("cotton-shirting"), fixed=fixed)
+    model = build_cloth_model(v2, tris, resolve_material("cotton-shirting"), fixed=fixed)
     solver = ImplicitEuler(model, [MembraneForce(model), BendingForce(model), Gravity(model)])
     topo = Topology.plain(tris, v2)
     with tempfile.TemporaryDirectory() as tmp:

@@ -95,7 +95,8 @@ def simulate(
     avatar = scene_avatar(scene, base)
     bar, tick = _progress_bar(scene.simulation.duration)
     with bar:
-        summary = run_dressing(garment, avatar, scene, Path(out), progress=tick, label=scene_file.stem)
+        summary = run_dressing(garment, avatar, scene, Path(out), progress=tick, label=scene_file.stem,
+                               base=base)
     _report(summary, as_json)
 
 

@@ -9,10 +9,10 @@ from efabric.garment.assemble import GarmentCloth, assemble_garment
 from efabric.garment.dressing import Dresser
 from efabric.garment.placement import Placement, place_piece
 from efabric.garment.scene import Scene
+from efabric.lab.library import resolve_material
 from efabric.patterns.mesh import PieceMesh
 from efabric.physics.collision.checks import count_inside
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 
 
 def _cylinder_body():
@@ -33,7 +33,7 @@ def _tube(body) -> GarmentCloth:
     none = np.zeros(0, dtype=np.int64)
     meshes = {k: PieceMesh(k, v, t, b, (), (0.0, 1.0), none) for k in ("front", "back")}
     pos = {k: place_piece(v, (0.0, 1.0), Placement(k, "waist", clearance=0.03), body) for k in meshes}
-    mat = load_material("cotton-shirting")
+    mat = resolve_material("cotton-shirting")
     cloth = assemble_garment(meshes, [], {"front": mat, "back": mat}, pos)
     left = np.flatnonzero(np.isclose(v[:, 0], 0))
     right = np.flatnonzero(np.isclose(v[:, 0], width))

@@ -12,9 +12,9 @@ from efabric.garment.dressing import Dresser
 from efabric.garment.garmentcode import garmentcode_garment
 from efabric.garment.job import PreparedGarment, run_dressing
 from efabric.garment.seaming import seam_gaps
+from efabric.lab.library import resolve_material
 from efabric.patterns.pipeline import prepare_garment
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
-from efabric.physics.material import load_material
 
 
 @pytest.mark.parametrize("garment", ["skirt", "dress"])
@@ -58,7 +58,7 @@ def _pencil_dress_on_mean_all(folder, material="cotton-shirting", body="mean_all
                                               **options)
     body = load_avatar(folder / f"{body}.obj", units="m", up="y", recentre=False)
     positions = place_garment(garment.meshes, placements, body)
-    fabric = load_material(material)
+    fabric = resolve_material(material)
     cloth = assemble_garment(garment.meshes, garment.seams, {n: fabric for n in garment.meshes}, positions)
     return garment, body, positions, cloth
 

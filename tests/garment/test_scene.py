@@ -41,3 +41,62 @@ def test_broken_toml_and_missing_file(tmp_path):
         load_scene(p)
     with pytest.raises(ConfigError, match="not found"):
         load_scene(tmp_path / "none.toml")
+
+
+def _skirt():
+    from efabric.garment.job import PreparedGarment
+    from efabric.patterns.pipeline import prepare_garment
+
+    return PreparedGarment(*prepare_garment("skirt", spacing=0.08))
+
+
+def test_scene_names_library_fabrics_and_files_relative_to_the_scene(tmp_path, monkeypatch):
+    import tomli_w
+
+    from efabric.garment.job import scene_materials
+    from efabric.lab.library import resolve_material
+
+    garment = _skirt()
+    front, back = sorted(garment.meshes)[:2]
+    (tmp_path / "fabrics").mkdir()
+    mine = {"name": "mine", "areal_density": 0.3, "bending_warp": 3e-6, "bending_weft": 2e-6}
+    (tmp_path / "fabrics" / "mine.toml").write_text(tomli_w.dumps(mine))
+    p = tmp_path / "scene.toml"
+    p.write_text(f'[materials]\ndefault = "feng-l207"\npieces = {{ "{front}" = "fabrics/mine.toml" }}\n')
+    monkeypatch.chdir(tmp_path / "fabrics")  # the scene's folder, not the working directory, counts
+    mats = scene_materials(load_scene(p), garment, p.parent)
+    assert mats[front].name == "mine" and mats[front].areal_density == 0.3
+    assert mats[back] == resolve_material("feng-l207") and mats[back].areal_density == 0.2961
+
+
+def test_project_piece_material_is_used_unless_the_scene_overrides_it():
+    from dataclasses import replace
+
+    from efabric.garment.job import scene_materials
+    from efabric.garment.scene import Scene
+    from efabric.lab.library import resolve_material
+
+    garment = _skirt()
+    names = sorted(garment.meshes)
+    garment = replace(garment, materials={n: resolve_material("denim") for n in names})
+    scene = Scene()
+    scene.materials.pieces = {names[0]: "silk"}
+    mats = scene_materials(scene, garment)
+    assert mats[names[0]].name == "silk" and all(mats[n].name == "denim" for n in names[1:])
+
+
+def test_unknown_piece_or_material_in_a_scene_is_named(tmp_path):
+    from efabric.errors import ConfigError, MaterialError
+    from efabric.garment.job import scene_materials
+    from efabric.garment.scene import Scene
+
+    garment = _skirt()
+    scene = Scene()
+    scene.materials.pieces = {"sleeve": "silk"}
+    with pytest.raises(ConfigError, match="no such piece") as err:
+        scene_materials(scene, garment)
+    assert err.value.item == "materials.pieces.sleeve"
+    scene.materials.pieces = {}
+    scene.materials.default = "cotton-shirtin"
+    with pytest.raises(MaterialError, match="did you mean cotton-shirting"):
+        scene_materials(scene, garment)

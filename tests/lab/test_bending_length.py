@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from efabric.cli import app
 from efabric.lab.bending_length import bending_length_test, elastica_load_for_chord, heavy_elastica
 from efabric.lab.conversions import STANDARD_GRAVITY
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 
 RHO = 0.2  # kg/m^2
 
@@ -20,7 +20,7 @@ RHO = 0.2  # kg/m^2
 def strip_material(c: float, weft: float = 1.0, bias: float = 1.0):
     """A material of bending length c (m) along the warp; weft and bias rigidities as ratios."""
     b = RHO * STANDARD_GRAVITY * c**3
-    return dataclasses.replace(get_fabric("feng-l207").material(), areal_density=RHO, bending_warp=b,
+    return dataclasses.replace(resolve_fabric("feng-l207").material(), areal_density=RHO, bending_warp=b,
                                bending_weft=weft * b, bending_bias=bias * b)
 
 
@@ -60,7 +60,7 @@ def test_bending_length_cli_json():
     result = CliRunner().invoke(app, ["lab", "bending-length", "--material", "wang-royal-target", "--json"])
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
-    expected = get_fabric("wang-royal-target").bending_length("warp")
+    expected = resolve_fabric("wang-royal-target").bending_length("warp")
     assert out["bending_length_m"] == pytest.approx(expected, rel=0.01)
     assert out["overhang_m"] == pytest.approx(2 * out["bending_length_m"])
     assert out["flexural_rigidity_N_m"] > 0

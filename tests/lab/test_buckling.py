@@ -11,24 +11,24 @@ from typer.testing import CliRunner
 from efabric.cli import app
 from efabric.errors import ConfigError
 from efabric.lab.buckling import compression_buckling, elastica_load_ratio, euler_load, shear_buckling
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 
 
 @pytest.mark.parametrize("case", ["clamped-free", "clamped-clamped"])
 def test_critical_load_within_2_percent_of_euler(case):
-    m = get_fabric("wang-royal-target").material()
+    m = resolve_fabric("wang-royal-target").material()
     r = compression_buckling(m, case)
     assert r.critical_load_N_m == pytest.approx(euler_load(m.bending_warp, 0.05, case), rel=0.02)
 
 
 def test_weft_strip_uses_the_weft_rigidity():
-    m = get_fabric("wang-11oz-black-denim").material()
+    m = resolve_fabric("wang-11oz-black-denim").material()
     r = compression_buckling(m, "clamped-free", 90.0)
     assert r.critical_load_N_m == pytest.approx(euler_load(m.bending_weft, 0.05, "clamped-free"), rel=0.02)
 
 
 def test_post_buckled_cantilever_follows_the_elastica():
-    r = compression_buckling(get_fabric("wang-royal-target").material(), "clamped-free", post_factor=1.2)
+    r = compression_buckling(resolve_fabric("wang-royal-target").material(), "clamped-free", post_factor=1.2)
     assert elastica_load_ratio(r.tip_rotation_deg) == pytest.approx(
         r.post_load_N_m / r.critical_load_N_m, rel=0.02)
     assert elastica_load_ratio(0.0) == pytest.approx(1.0)
@@ -36,11 +36,11 @@ def test_post_buckled_cantilever_follows_the_elastica():
 
 def test_unknown_case_is_an_error():
     with pytest.raises(ConfigError):
-        compression_buckling(get_fabric("wang-royal-target").material(), "pinned")
+        compression_buckling(resolve_fabric("wang-royal-target").material(), "pinned")
 
 
 def test_shear_wrinkling_onset_grows_with_bending_rigidity():
-    m = get_fabric("suiting-wool-plain").material()
+    m = resolve_fabric("suiting-wool-plain").material()
     stiff = dataclasses.replace(m, bending_warp=8 * m.bending_warp, bending_weft=8 * m.bending_weft,
                                 bending_bias=8 * m.bending_bias)
     soft_onset = shear_buckling(m, nx=16, ny=4, steps=8).onset_angle_deg

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from efabric.cli import app
 from efabric.lab import conversions as cv
 from efabric.lab.fast import end_loads, extension, fast_test
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 
 
 def uniaxial_strain(line_load: float, modulus: float) -> float:
@@ -29,7 +29,7 @@ def test_end_loads_sum_to_the_line_load():
 
 @pytest.mark.parametrize("angle,key", [(0.0, "stretch_warp"), (90.0, "stretch_weft")])
 def test_warp_and_weft_extensions_match_the_uniaxial_solution(angle, key):
-    m = get_fabric("wang-11oz-black-denim").material()
+    m = resolve_fabric("wang-11oz-black-denim").material()
     t = np.array([cv.gf_per_cm_to_n_per_m(v) for v in (5.0, 20.0, 100.0)])
     sim = extension(m, angle, t)
     # Uniaxial stress with free lateral contraction: the modulus is E_i itself (section 2.1).
@@ -38,7 +38,7 @@ def test_warp_and_weft_extensions_match_the_uniaxial_solution(angle, key):
 
 
 def test_off_axis_extension_matches_the_orthotropic_formula():
-    m = get_fabric("wang-royal-target").material()
+    m = resolve_fabric("wang-royal-target").material()
     c = cv.OrthotropicConstants(m.stretch_warp, m.stretch_weft, m.poisson_warp_weft, m.shear)
     for angle in (22.5, 45.0, 67.5):
         e = extension(m, angle, np.array([0.5]))[0]  # small strain: linear theory
@@ -47,7 +47,7 @@ def test_off_axis_extension_matches_the_orthotropic_formula():
 
 @pytest.mark.parametrize("name", ["wang-royal-target", "shirting-cotton-poplin", "denim-cotton-heavy"])
 def test_bias_shear_rigidity_within_5_percent_for_wovens(name):
-    m = get_fabric(name).material()
+    m = resolve_fabric(name).material()
     r = fast_test(m)
     assert r.shear_rigidity_N_m == pytest.approx(m.shear, rel=0.05)
     assert r.formability_warp_mm2 == pytest.approx(

@@ -19,7 +19,7 @@ from efabric.lab import conversions as cv
 from efabric.lab.bending_length import bending_length_test
 from efabric.lab.fast import fast_test
 from efabric.lab.fit import fit_curves, fit_material, simulate_curve, targets_from_measured
-from efabric.lab.library import get_fabric, quadratic_moment_curve
+from efabric.lab.library import quadratic_moment_curve, resolve_fabric
 from efabric.lab.measured_curves import read_curve, write_curve
 from efabric.lab.shear import shear_test
 from efabric.physics.material import PiecewiseLinearCurve
@@ -33,7 +33,7 @@ def synthetic_fast(truth):
 
 
 def test_parameters_recovered_within_2_percent():
-    truth = get_fabric("suiting-wool-plain").material()
+    truth = resolve_fabric("suiting-wool-plain").material()
     start = dataclasses.replace(truth, bending_warp=1.6 * truth.bending_warp,
                                 bending_weft=0.6 * truth.bending_weft, shear=1.4 * truth.shear,
                                 stretch_warp=0.7 * truth.stretch_warp)
@@ -59,12 +59,12 @@ def test_fit_cli_writes_a_fabric_file(tmp_path):
     assert result.exit_code == 0, result.output
     fig = json.loads(result.output)
     assert abs(fig["quantities"][0]["relative_residual"]) < 2e-3
-    fitted = get_fabric(str(out))
+    fitted = resolve_fabric(str(out))
     assert fitted.values["shear"] == pytest.approx(fig["parameters"]["shear"])
 
 
 def test_hysteresis_recovered_from_measured_2hg():
-    truth = get_fabric("suiting-wool-plain").material(shear_friction=0.4)
+    truth = resolve_fabric("suiting-wool-plain").material(shear_friction=0.4)
     two_hg = shear_test(truth, steps=10).two_hg_gf_cm
     start = dataclasses.replace(truth, shear_friction=0.0)
     r = fit_material(start, targets_from_measured({"kes": {"2HG": two_hg}}))
@@ -73,7 +73,7 @@ def test_hysteresis_recovered_from_measured_2hg():
 
 
 def test_growing_hysteresis_recovered_from_2hg_and_2hg5():
-    truth = get_fabric("suiting-wool-plain").material(shear_friction=0.25, shear_friction_growth=5.0)
+    truth = resolve_fabric("suiting-wool-plain").material(shear_friction=0.25, shear_friction_growth=5.0)
     r = shear_test(truth, steps=10)
     start = dataclasses.replace(truth, shear_friction=0.0, shear_friction_growth=0.0)
     measured = {"kes": {"2HG": r.two_hg_gf_cm, "2HG5": r.two_hg5_gf_cm}}
@@ -89,7 +89,7 @@ def _write(path, kind, x_name, y_name, x, y):
 
 
 def test_curves_recovered_from_synthetic_rig_curves(tmp_path):
-    base = get_fabric("shirting-cotton-poplin").material()
+    base = resolve_fabric("shirting-cotton-poplin").material()
     strain = np.array([0.0, 0.01, 0.02, 0.03, 0.04])
     angle = np.array([0.0, 2.0, 4.0, 6.0, 8.0])
     gamma = np.tan(np.radians(angle))
@@ -117,7 +117,7 @@ def test_curves_recovered_from_synthetic_rig_curves(tmp_path):
 
 
 def test_linear_constants_recovered_from_synthetic_curves(tmp_path):
-    truth = get_fabric("suiting-wool-plain").material(shear_friction=0.0)
+    truth = resolve_fabric("suiting-wool-plain").material(shear_friction=0.0)
     strain = np.linspace(0.0, 0.03, 7)
     curves = [_write(tmp_path / f"{d}.csv", f"tensile-{d}", "strain", "force_N_per_m", strain,
                      simulate_curve(truth, f"tensile-{d}", strain)) for d in ("weft", "bias")]
@@ -181,7 +181,7 @@ def test_curve_reader_fails_only_with_format_errors(text):
 
 
 def test_fit_cli_with_curves_writes_a_loadable_fabric(tmp_path):
-    truth = get_fabric("suiting-wool-plain").material(stretch_weft=900.0)
+    truth = resolve_fabric("suiting-wool-plain").material(stretch_weft=900.0)
     strain = np.linspace(0.0, 0.04, 5)
     csv = tmp_path / "weft.csv"
     write_curve(csv, "tensile-weft", "strain", "force_N_per_m", strain,
@@ -192,7 +192,7 @@ def test_fit_cli_with_curves_writes_a_loadable_fabric(tmp_path):
     assert result.exit_code == 0, result.output
     fig = json.loads(result.output)
     assert fig["curves"][0]["parameter"] == "curve_weft" and fig["curves"][0]["relative_rms"] < 1e-3
-    fitted = get_fabric(str(out)).material()
+    fitted = resolve_fabric(str(out)).material()
     assert fitted.curve_weft is not None
     assert fitted.curve_weft.value(0.04) == pytest.approx(fig["fitted_curves"]["curve_weft"]["stress"][-1])
     assert fitted.shear_friction == pytest.approx(truth.shear_friction)

@@ -12,7 +12,13 @@ from typer.testing import CliRunner
 from efabric.cli import app
 from efabric.errors import MaterialError
 from efabric.lab import conversions as cv
-from efabric.lab.library import curve_tables, fabric_from_dict, get_fabric, library, quadratic_moment_curve
+from efabric.lab.library import (
+    curve_tables,
+    fabric_from_dict,
+    library,
+    quadratic_moment_curve,
+    resolve_fabric,
+)
 
 # Bending lengths c warp/weft (cm) of physics-validation.md section 4.1.
 WANG_C = {"ivory-rib-knit": (1.62, 1.44), "royal-target": (2.44, 2.44), "gray-interlock": (1.47, 1.25),
@@ -32,7 +38,7 @@ def test_library_contents_and_materials():
 
 @pytest.mark.parametrize("name", sorted(WANG_C))
 def test_wang_entries_reproduce_reference_bending_lengths(name):
-    fabric = get_fabric(f"wang-{name}")
+    fabric = resolve_fabric(f"wang-{name}")
     c = (100 * fabric.bending_length("warp"), 100 * fabric.bending_length("weft"))
     assert c == pytest.approx(WANG_C[name], abs=0.006)
 
@@ -84,7 +90,7 @@ def test_missing_bending_is_a_named_error():
         fabric_from_dict({"name": "bad", "values": {"areal_density": 0.2}}, "bad.toml")
     assert "bad.toml" in info.value.message()
     with pytest.raises(MaterialError):
-        get_fabric("no-such-fabric")
+        resolve_fabric("no-such-fabric")
 
 
 def test_quadratic_moment_curve_follows_feng_law_and_stays_monotone():
@@ -104,7 +110,7 @@ def test_library_cli_json():
 
 def test_kes_hysteresis_gives_the_shear_friction():
     # suiting-wool-plain: 2HG5 1.15 gf/cm (middle of the HESC band) -> slip force 2HG5 / 2
-    m = get_fabric("suiting-wool-plain").material()
+    m = resolve_fabric("suiting-wool-plain").material()
     assert m.shear_friction == pytest.approx(0.5 * 1.15 * 0.980665, rel=1e-9)
     both = fabric_from_dict({"name": "f", "measured": {"kes": {"W": 20.0, "B_warp": 0.1, "B_weft": 0.1,
                                                                 "2HG": 0.6, "2HG5": 1.4}}})
@@ -112,11 +118,11 @@ def test_kes_hysteresis_gives_the_shear_friction():
     for angle, width in ((0.5, 0.6), (5.0, 1.4)):
         force = f0 + f1 * np.tan(np.radians(angle))
         assert force == pytest.approx(cv.kes_hysteresis_to_shear_friction(width))
-    assert get_fabric("denim-cotton-heavy").material().shear_friction == 0.0
+    assert resolve_fabric("denim-cotton-heavy").material().shear_friction == 0.0
 
 
 def test_curve_tables_round_trip_through_the_fabric_file():
-    m = get_fabric("suiting-wool-plain").material(nonlinear=False)
+    m = resolve_fabric("suiting-wool-plain").material(nonlinear=False)
     curve = quadratic_moment_curve(m.bending_warp, 1e-8, 200.0, 5)
     doc = {"name": "c", "values": {"areal_density": 0.2, "bending_warp": 1e-5, "bending_weft": 1e-5},
            "curves": curve_tables(dataclasses.replace(m, moment_warp=curve))}

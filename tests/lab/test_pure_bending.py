@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from efabric.cli import app
 from efabric.errors import ConfigError
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 from efabric.lab.pure_bending import arc, pure_bending_test
 
 
@@ -23,13 +23,13 @@ def test_arc_is_isometric_and_continues_along_the_tangent():
 
 @pytest.mark.parametrize("angle,key", [(0.0, "bending_warp"), (90.0, "bending_weft")])
 def test_linear_rigidity_recovered_within_2_percent(angle, key):
-    m = get_fabric("wang-pink-ribbon-brown").material()
+    m = resolve_fabric("wang-pink-ribbon-brown").material()
     r = pure_bending_test(m, angle, steps=6)
     assert r.bending_rigidity_N_m == pytest.approx(getattr(m, key), rel=0.02)
 
 
 def test_nonlinear_feng_law_matches_at_full_curvature():
-    m = get_fabric("feng-l207").material(nonlinear=True)
+    m = resolve_fabric("feng-l207").material(nonlinear=True)
     r = pure_bending_test(m, 0.0, curvatures=[-250.0, 50.0, 150.0, 250.0])
     law = float(m.moment_warp.value(250.0))
     assert r.moment[-1] == pytest.approx(law, rel=0.02)
@@ -41,7 +41,7 @@ def test_nonlinear_feng_law_matches_at_full_curvature():
 
 def test_too_few_curvatures_in_the_slope_range_is_an_error():
     with pytest.raises(ConfigError, match="curvatures"):
-        pure_bending_test(get_fabric("feng-l207").material(), curvatures=[100.0, 250.0])
+        pure_bending_test(resolve_fabric("feng-l207").material(), curvatures=[100.0, 250.0])
 
 
 def test_pure_bending_cli(tmp_path):
@@ -50,7 +50,7 @@ def test_pure_bending_cli(tmp_path):
                                       "--plot", str(png)])
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
-    b = get_fabric("silk-crepe-de-chine").values["bending_warp"]
+    b = resolve_fabric("silk-crepe-de-chine").values["bending_warp"]
     assert out["B_kes_gf_cm2_per_cm"] == pytest.approx(0.025, rel=0.02)
     assert out["bending_rigidity_N_m"] == pytest.approx(b, rel=0.02)
     assert png.stat().st_size > 1000

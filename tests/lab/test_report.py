@@ -6,11 +6,11 @@ import pytest
 
 from efabric.errors import SolverDivergence
 from efabric.lab import report
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 
 
 def test_report_compares_simulated_and_measured(tmp_path):
-    fabric = get_fabric("suiting-wool-plain")
+    fabric = resolve_fabric("suiting-wool-plain")
     summary = report.write_report(fabric, tmp_path / "rep", cusick_h=0.03)
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "| FAST-2 / ASTM D1388 c warp |" in text and "Cusick drape coefficient" in text
@@ -30,5 +30,5 @@ def test_failed_rig_leaves_no_output(tmp_path, monkeypatch):
 
     monkeypatch.setattr(report, "run_rigs", boom)
     with pytest.raises(SolverDivergence):
-        report.write_report(get_fabric("suiting-wool-plain"), tmp_path / "rep")
+        report.write_report(resolve_fabric("suiting-wool-plain"), tmp_path / "rep")
     assert list(tmp_path.iterdir()) == []

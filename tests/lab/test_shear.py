@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from efabric.cli import app
 from efabric.lab import conversions as cv
-from efabric.lab.library import get_fabric
+from efabric.lab.library import resolve_fabric
 from efabric.lab.shear import TENSION, shear_test
 from efabric.physics.forces.hysteresis import STICK_STRAIN, ShearFrictionForce, jenkins_law
 from efabric.physics.grid import rectangle_mesh
@@ -20,7 +20,7 @@ from efabric.physics.model import build_cloth_model
 
 @pytest.mark.parametrize("name", ["suiting-wool-plain", "wang-royal-target", "shirting-cotton-poplin"])
 def test_shear_stiffness_of_wovens(name):
-    m = get_fabric(name).material(shear_friction=0.0)
+    m = resolve_fabric(name).material(shear_friction=0.0)
     r = shear_test(m, steps=10)
     assert r.shear_modulus_N_m == pytest.approx(m.shear, rel=0.03)
     # The instrument's G includes the tension: (G12 h + T) per radian, in gf/cm/deg.
@@ -50,7 +50,7 @@ def jenkins_loop(gamma, force, stick):
 
 
 def test_friction_loop_matches_the_jenkins_element():
-    elastic = get_fabric("suiting-wool-plain").material(shear_friction=0.0)
+    elastic = resolve_fabric("suiting-wool-plain").material(shear_friction=0.0)
     friction = cv.kes_hysteresis_to_shear_friction(1.2)
     m = dataclasses.replace(elastic, shear_friction=friction)
     free, r = shear_test(elastic, steps=8), shear_test(m, steps=8)
@@ -69,7 +69,7 @@ def test_friction_loop_matches_the_jenkins_element():
 def test_growing_slip_force_gives_the_measured_2hg_and_2hg5():
     # KES widths 2HG 0.6 and 2HG5 1.4 gf/cm: F = F0 + F1 |gamma| through 2HG / 2 at 0.5 deg, 2HG5 / 2 at 5 deg
     f0, f1 = cv.kes_hysteresis_to_friction_law(0.6, 1.4)
-    elastic = get_fabric("suiting-wool-plain").material(shear_friction=0.0)
+    elastic = resolve_fabric("suiting-wool-plain").material(shear_friction=0.0)
     r = shear_test(dataclasses.replace(elastic, shear_friction=f0, shear_friction_growth=f1), steps=8)
     assert r.two_hg_gf_cm == pytest.approx(0.6, rel=0.02)
     assert r.two_hg5_gf_cm == pytest.approx(1.4, rel=0.02)
@@ -109,7 +109,7 @@ def test_growing_slip_force_is_continuous_with_its_potential_and_tangent(limit, 
 
 @pytest.mark.parametrize("growth", [0.0, 6.0])
 def test_friction_force_is_the_energy_gradient_with_its_jacobian(growth):
-    m = get_fabric("suiting-wool-plain").material(shear_friction=0.5, shear_friction_growth=growth)
+    m = resolve_fabric("suiting-wool-plain").material(shear_friction=0.5, shear_friction_growth=growth)
     p2, tris = rectangle_mesh(0.02, 0.01, 3, 2)
     model = build_cloth_model(p2, tris, m, warp=(0.6, 0.8))
     rng = np.random.default_rng(1)

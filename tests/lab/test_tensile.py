@@ -98,12 +98,12 @@ def test_cli_json_and_plot(monkeypatch, capsys, tmp_path):
 
 
 def test_cli_takes_fabric_library_names(monkeypatch, capsys):
-    from efabric.lab.library import get_fabric
+    from efabric.lab.library import resolve_fabric
 
     code, out, _ = _run_cli(monkeypatch, capsys, "--material", "shirting-cotton-poplin", "--angle", "45",
                             "--narrow", "--max-strain", "0.001", "--steps", "1", "--json")
     assert code == 0
-    expected = _rotated_modulus(get_fabric("shirting-cotton-poplin").material(), 45.0)
+    expected = _rotated_modulus(resolve_fabric("shirting-cotton-poplin").material(), 45.0)
     assert json.loads(out)["modulus_N_per_m"] == pytest.approx(expected, rel=1e-3)
 
 

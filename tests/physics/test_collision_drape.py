@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from efabric.lab.library import resolve_material
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import count_inside
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 from efabric.physics.model import build_cloth_model
 
 implicit = pytest.importorskip("efabric.physics.solvers.implicit")
@@ -26,7 +26,7 @@ def sheet(size, cells, z, friction=0.5):
 
     p2, tris = rectangle_mesh(size, size, cells, cells)
     p2 = p2 - size / 2
-    model = build_cloth_model(p2, tris, load_material("cotton-shirting"))
+    model = build_cloth_model(p2, tris, resolve_material("cotton-shirting"))
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
               MassDamping(model, 1.0)]
     solver = implicit.ImplicitEuler(model, forces, max_newton=30)

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import trimesh
 
+from efabric.lab.library import resolve_material
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import count_intersecting_triangle_pairs
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.grid import rectangle_mesh
-from efabric.physics.material import load_material
 from efabric.physics.model import build_cloth_model
 
 DT = 1.0 / 60.0
@@ -24,7 +24,7 @@ def two_sheets(size=0.3, cells=6, gap=0.02):
     p2 = p2 - size / 2
     n = len(p2)
     model = build_cloth_model(np.concatenate([p2, p2]), np.concatenate([tris, tris + n]),
-                              load_material("cotton-shirting"), piece=np.repeat([0, 1], n),
+                              resolve_material("cotton-shirting"), piece=np.repeat([0, 1], n),
                               piece_names=("lower", "upper"))
     x = np.concatenate([np.column_stack([p2, np.zeros(n)]), np.column_stack([p2, np.full(n, gap)])])
     return model, x, n
@@ -53,7 +53,7 @@ def test_ccd_impulses_stop_a_vertex_thrown_through_a_sheet():
     k = len(p2)
     verts2d = np.concatenate([p2, [[0.01, 0.013], [0.02, 0.013], [0.01, 0.023]]])
     model = build_cloth_model(verts2d, np.concatenate([tris, [[k, k + 1, k + 2]]]),
-                              load_material("cotton-shirting"))
+                              resolve_material("cotton-shirting"))
     x0 = np.concatenate([np.column_stack([p2, np.zeros(k)]),
                          [[0.01, 0.013, 0.05], [0.02, 0.013, 0.05], [0.01, 0.023, 0.05]]])
     v = np.zeros_like(x0)
@@ -93,7 +93,7 @@ def test_edge_edge_crossing_is_stopped():
     # two triangles in crossing planes: only an edge of each meets the other's edge, no vertex
     # passes through a face, so vertex-triangle tests alone would let them interlock
     verts2d = np.array([[-1.0, 0.0], [1.0, 0.0], [0.3, -0.05], [10.0, 10.0], [10.6, 10.0], [10.3, 10.45]])
-    model = build_cloth_model(verts2d, np.array([[0, 1, 2], [3, 4, 5]]), load_material("cotton-shirting"))
+    model = build_cloth_model(verts2d, np.array([[0, 1, 2], [3, 4, 5]]), resolve_material("cotton-shirting"))
     x0 = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.3, -0.05, 0.0],
                    [0.0, -0.3, 0.05], [0.0, 0.3, 0.05], [0.0, 0.0, 0.5]])
     v = np.zeros_like(x0)

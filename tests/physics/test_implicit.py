@@ -231,17 +231,17 @@ def test_bdf2_non_finite_forces_raise_divergence_naming_the_step():
 def test_bdf2_sheet_rests_on_a_box_without_penetration():
     import trimesh
 
+    from efabric.lab.library import resolve_material
     from efabric.physics.collision.body import BodyCollider
     from efabric.physics.collision.checks import count_inside
     from efabric.physics.forces.loads import MassDamping
-    from efabric.physics.material import load_material
 
     box = trimesh.creation.box(extents=(0.3, 0.3, 0.2))
     body = (np.array(box.vertices), np.array(box.faces))
     col = BodyCollider(*body, thickness=4e-3, friction=0.5)
     p2, tris = rectangle_mesh(0.4, 0.4, 8, 8)
     p2 = p2 - 0.2
-    model = build_cloth_model(p2, tris, load_material("cotton-shirting"))
+    model = build_cloth_model(p2, tris, resolve_material("cotton-shirting"))
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
               MassDamping(model, 1.0)]
     solver = ImplicitEuler(model, forces, max_newton=30, scheme="bdf2")

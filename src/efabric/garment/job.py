@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,20 +18,36 @@ from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
 from efabric.io.animation import Topology
 from efabric.io.trj import TrajectoryWriter
+from efabric.lab.library import resolve_material
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.seams import Seam
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
-from efabric.physics.material import load_material
+from efabric.physics.material import Material
 
 RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed around the body
 
 
 @dataclass(frozen=True)
 class PreparedGarment:
+    """Meshed pieces and their seams; `materials` holds the pieces' own materials (a project's)."""
+
     pattern: Pattern
     seams: list[Seam]
     meshes: dict[str, PieceMesh]
+    materials: dict[str, Material] = field(default_factory=dict)
+
+
+def scene_materials(scene: Scene, garment: PreparedGarment, base: Path | None = None) -> dict[str, Material]:
+    """Each piece's material: the scene's [materials.pieces] entry, else the piece's own (project
+    file), else the scene's default; names and files through resolve_material, paths from `base`."""
+    unknown = sorted(set(scene.materials.pieces) - set(garment.meshes))
+    if unknown:
+        raise ConfigError(f"no such piece in the garment (pieces: {', '.join(garment.meshes)})",
+                          item=f"materials.pieces.{unknown[0]}")
+    default = resolve_material(scene.materials.default, base)
+    chosen = {n: resolve_material(spec, base) for n, spec in scene.materials.pieces.items()}
+    return {n: chosen.get(n) or garment.materials.get(n) or default for n in garment.meshes}
 
 
 def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]:
@@ -72,16 +88,15 @@ def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
 def run_dressing(
     garment: PreparedGarment, avatar, scene: Scene, out: Path,
     placements: dict[str, Placement] | None = None,
-    progress: Callable[[float], None] | None = None, label: str = "garment",
+    progress: Callable[[float], None] | None = None, label: str = "garment", base: Path | None = None,
 ) -> dict:
-    """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures."""
+    """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures; material
+    paths are taken from `base` (the scene file's folder)."""
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     placements = placements or default_placements(garment, avatar)
     positions = place_garment(garment.meshes, placements, avatar)
-    default = load_material(scene.materials.default)
-    materials = {n: load_material(scene.materials.pieces[n]) if n in scene.materials.pieces else default
-                 for n in garment.meshes}
+    materials = scene_materials(scene, garment, base)
     fixed = [(p, int(i)) for p, _, i in (f.rpartition(":") for f in scene.fixed)]
     cloth: GarmentCloth = assemble_garment(garment.meshes, garment.seams, materials, positions, fixed)
     dresser = Dresser(cloth, avatar.vertices, avatar.faces, scene)
@@ -136,7 +151,9 @@ def scene_garment(scene: Scene, base: Path) -> PreparedGarment:
         if not project.meshes:
             raise ConfigError("the garment project has no meshes: run `efabric mesh DIR` first",
                               path=base / scene.garment.project)
-        return PreparedGarment(project.pattern, project.seams, project.meshes)
+        folder = base / scene.garment.project
+        own = {p.name: resolve_material(p.material, folder) for p in project.config.pieces if p.material}
+        return PreparedGarment(project.pattern, project.seams, project.meshes, own)
     pattern, seams, meshes = prepare_garment(scene.garment.bundled or "skirt", spacing=scene.garment.spacing)
     return PreparedGarment(pattern, seams, meshes)
 

@@ -49,20 +49,6 @@ def library_cmd(
                    f"{100 * r['bending_length_weft_m']:.2f} cm  {r['description']}")
 
 
-def _resolve_material(spec: str):
-    """A Material from a Material TOML file, a shipped material name, or a fabric-library name."""
-    from pathlib import Path
-
-    from efabric.lab.library import library
-    from efabric.physics.material import load_material, material_names
-
-    if spec not in material_names() and not Path(spec).exists():
-        fabrics = library()
-        if spec in fabrics:
-            return fabrics[spec].material()
-    return load_material(spec)
-
-
 def _plot_tensile(result, path: str) -> None:
     """Stress-strain plot (loading and unloading) written atomically to `path`."""
     import matplotlib
@@ -109,7 +95,7 @@ def tensile_cmd(
         raise ConfigError(f"must be at least 1, got {steps}", item="--steps")
     if plot and not os.path.isdir(os.path.dirname(os.path.abspath(plot))):
         raise ConfigError("the folder for the plot does not exist", path=plot, item="--plot")
-    mat = _resolve_material(material)
+    mat = _material(material)
     result = tensile_test(mat, angle, max_strain=max_strain, narrow=narrow, steps=steps)
     if plot:
         _plot_tensile(result, plot)
@@ -122,13 +108,13 @@ def tensile_cmd(
 
 
 def _material(spec: str, nonlinear: bool = False):
-    """A library fabric name or fabric TOML file as a Material."""
-    from efabric.lab.library import get_fabric
+    """A Material from a library name, or a fabric or material TOML file (lab.library.resolve_material)."""
+    from efabric.lab.library import resolve_material
 
-    return get_fabric(spec).material(nonlinear=nonlinear)
+    return resolve_material(spec, nonlinear=nonlinear)
 
 
-MATERIAL_HELP = "Library fabric name (see `efabric lab library`) or a fabric TOML file."
+MATERIAL_HELP = "Library fabric name (see `efabric lab library`), or a fabric or material TOML file."
 
 
 @lab_app.command("bending-length")
@@ -269,8 +255,8 @@ def fit_cmd(
         OPTIONAL_KEYS,
         curve_tables,
         fabric_from_dict,
-        get_fabric,
         measured_values,
+        resolve_fabric,
     )
     from efabric.lab.measured_curves import read_curve
 
@@ -291,7 +277,7 @@ def fit_cmd(
     curves = [read_curve(c) for c in curve]
     name = data.get("name", Path(measured or curve[0]).stem)
     if start:
-        base = get_fabric(start).material()
+        base = resolve_fabric(start).material()
         rho = measured_values(data.get("measured", {})).get("areal_density", base.areal_density)
         base = dataclasses.replace(base, name=name, areal_density=rho)
     elif measured:
@@ -356,8 +342,8 @@ def report_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the table and runtimes as JSON."),
 ) -> None:
     """Run every rig on a fabric and write a Markdown report comparing simulated and measured values."""
-    from efabric.lab.library import get_fabric
+    from efabric.lab.library import resolve_fabric
     from efabric.lab.report import write_report
 
-    summary = write_report(get_fabric(material), out, h)
+    summary = write_report(resolve_fabric(material), out, h)
     _emit(summary if as_json else {"report": summary["report"]}, as_json)

@@ -9,8 +9,10 @@ tables, then taken from DEFAULTS; `Fabric.assumed` lists the ones that were not 
 
 from __future__ import annotations
 
+import difflib
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -67,9 +69,8 @@ class Fabric:
                 k2 = v.get(f"bending_k2_{d}")
                 if k2 is not None and f"moment_{d}" not in curves:
                     curves[f"moment_{d}"] = quadratic_moment_curve(v[f"bending_{d}"], k2)
-        optional = {k: float(v[k]) for k in OPTIONAL_KEYS if k in v}
         return Material(name=self.name, source=self.source,
-                        **{k: float(v[k]) for k in MATERIAL_KEYS}, **optional, **curves)
+                        **{k: float(v[k]) for k in SCALAR_FIELDS if k in v}, **curves)
 
 
 def quadratic_moment_curve(k1: float, k2: float, kappa_max: float = 250.0, n: int = 11
@@ -147,12 +148,47 @@ def measured_values(measured: dict[str, dict[str, float]]) -> dict[str, float]:
     return values
 
 
+SCALAR_FIELDS = tuple(f.name for f in fields(Material) if f.name not in CURVE_KEYS and f.name not in ("name",
+                                                                                                     "source"))
+K2_KEYS = tuple(f"bending_k2_{d}" for d in DIRECTIONS)  # Feng's quadratic bending coefficients, N*m^2
+TEXT_KEYS = ("name", "category", "description", "source", "provenance")
+
+
+def _numbers(table, path: str, section: str) -> dict[str, float]:
+    """A table of SI numbers keyed by Material field names (or the Feng k2 coefficients)."""
+    if not isinstance(table, dict):
+        raise MaterialError("must be a table of numbers", path=path, item=section)
+    out = {}
+    for key, value in table.items():
+        where = f"{section}.{key}" if section else key
+        if key not in SCALAR_FIELDS and key not in K2_KEYS:
+            raise MaterialError(f"unknown field; known: {', '.join(SCALAR_FIELDS)}", path=path, item=where)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise MaterialError(f"must be a number, got {value!r}", path=path, item=where)
+        out[key] = float(value)
+    return out
+
+
 def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
-    """Build a Fabric from a parsed TOML document; raise MaterialError naming the missing item."""
+    """A Fabric from a parsed fabric TOML (docs/formats.md "Fabric TOML"); SI values may also stand at
+    the top level and curves beside them (the flat form). Raises MaterialError naming the item."""
+    path = str(path)
+    flat = {k: v for k, v in data.items() if k not in TEXT_KEYS and k not in ("values", "curves", "measured")}
+    for key in TEXT_KEYS:
+        if key in data and not isinstance(data[key], str):
+            raise MaterialError("must be a string", path=path, item=key)
     name = data.get("name") or Path(path).stem
-    measured = {k: {kk: float(vv) for kk, vv in t.items()} for k, t in data.get("measured", {}).items()}
+    tables = data.get("measured", {})
+    if not isinstance(tables, dict) or not all(isinstance(t, dict) for t in tables.values()):
+        raise MaterialError("[measured] must hold one table per test system", path=path, item="measured")
+    measured = {k: _measured_table(t, path, f"measured.{k}") for k, t in tables.items()}
     values = measured_values(measured)
-    values.update({k: float(v) for k, v in data.get("values", {}).items()})
+    values.update(_numbers(data.get("values", {}), path, "values"))
+    curve_tables_in = dict(data.get("curves", {})) if isinstance(data.get("curves", {}), dict) else None
+    if curve_tables_in is None:
+        raise MaterialError("[curves] must be a table of curve tables", path=path, item="curves")
+    curve_tables_in.update({k: flat.pop(k) for k in list(flat) if k in CURVE_KEYS})
+    values.update(_numbers(flat, path, ""))
     assumed = tuple(k for k in DEFAULTS if k not in values)
     values = {**{k: DEFAULTS[k] for k in assumed}, **values}
     if "bending_bias" not in values and {"bending_warp", "bending_weft"} <= values.keys():
@@ -160,27 +196,42 @@ def fabric_from_dict(data: dict, path: Path | str = "<fabric>") -> Fabric:
         assumed += ("bending_bias",)
     for key in ("areal_density", "bending_warp", "bending_weft"):
         if key not in values:
-            raise MaterialError(f"no measured or given value for {key}", path=str(path), item=name)
-    tables = data.get("curves", {})
-    if not isinstance(tables, dict):
-        raise MaterialError("[curves] must be a table of curve tables", path=str(path), item="curves")
-    for key in tables:
+            raise MaterialError(f"no measured or given value for {key}", path=path, item=name)
+    for key in curve_tables_in:
         if key not in CURVE_KEYS:
-            raise MaterialError(f"unknown curve; known: {', '.join(CURVE_KEYS)}", path=str(path),
+            raise MaterialError(f"unknown curve; known: {', '.join(CURVE_KEYS)}", path=path,
                                 item=f"curves.{key}")
-    curves = {k: curve_from_table(t, k, str(path)) for k, t in tables.items()}
-    return Fabric(name=name, category=data.get("category", ""), description=data.get("description", ""),
-                  source=data.get("source", ""), provenance=data.get("provenance", ""),
-                  values=values, measured=measured, assumed=assumed, curves=curves)
+    curves = {k: curve_from_table(t, k, path) for k, t in curve_tables_in.items()}
+    fabric = Fabric(name=name, category=data.get("category", ""), description=data.get("description", ""),
+                    source=data.get("source", ""), provenance=data.get("provenance", ""),
+                    values=values, measured=measured, assumed=assumed, curves=curves)
+    try:
+        fabric.material()
+    except MaterialError as err:
+        word = err.problem.split(" ", 1)[0]
+        raise MaterialError(err.problem, path=path, item=word if word in SCALAR_FIELDS else name) from None
+    return fabric
+
+
+def _measured_table(table: dict, path: str, section: str) -> dict[str, float]:
+    """A measured table: numbers in the units of its test system (keys are the system's own)."""
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise MaterialError(f"must be a number, got {value!r}", path=path, item=f"{section}.{key}")
+        out[key] = float(value)
+    return out
 
 
 def load_fabric(path: Path | str) -> Fabric:
     """Read one fabric TOML file."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise MaterialError(f"cannot read fabric file: {exc}", path=str(p)) from exc
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MaterialError(f"cannot read fabric file: {exc}", path=str(p)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MaterialError(f"not valid TOML: {exc}", path=str(p)) from None
     return fabric_from_dict(data, p)
 
 
@@ -200,18 +251,37 @@ def library_files() -> list[Path]:
     return sorted(Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml"))
 
 
+@lru_cache(maxsize=1)
+def _library() -> tuple[Fabric, ...]:
+    return tuple(load_fabric(p) for p in library_files())
+
+
 def library() -> dict[str, Fabric]:
-    """All packaged fabrics by name."""
-    fabrics = [load_fabric(p) for p in library_files()]
-    return {f.name: f for f in fabrics}
+    """All packaged fabrics by name (read once per process)."""
+    return {f.name: f for f in _library()}
 
 
-def get_fabric(spec: str) -> Fabric:
-    """A fabric by library name, or from a fabric TOML file path."""
-    p = Path(spec)
-    if p.suffix == ".toml" and p.exists():
-        return load_fabric(p)
+def resolve_fabric(spec: str | Path, base: str | Path | None = None) -> Fabric:
+    """A fabric by library name (`efabric lab library`), or from a fabric or material TOML file; a
+    relative path is taken from `base` (the folder of the scene or project naming it) when given."""
+    text = str(spec)
+    path = Path(text)
+    if base is not None and not path.is_absolute():
+        path = Path(base) / path
+    if path.suffix == ".toml" or "/" in text or path.exists():
+        if not path.is_file():
+            raise MaterialError("no such material file", path=str(path))
+        return load_fabric(path)
     lib = library()
-    if spec not in lib:
-        raise MaterialError("not a library fabric or fabric file (see `efabric lab library`)", item=spec)
-    return lib[spec]
+    if text in lib:
+        return lib[text]
+    close = difflib.get_close_matches(text, list(lib), n=3, cutoff=0.5)
+    hint = f"did you mean {' or '.join(close)}? " if close else ""
+    raise MaterialError(f"unknown material: not a file nor one of the {len(lib)} library fabrics ({hint}"
+                        "`efabric lab library` lists them)", item=text)
+
+
+def resolve_material(spec: str | Path, base: str | Path | None = None, nonlinear: bool = False) -> Material:
+    """The simulation Material of resolve_fabric(spec, base): the one material lookup of every scene,
+    project and lab rig."""
+    return resolve_fabric(spec, base).material(nonlinear=nonlinear)

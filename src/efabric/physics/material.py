@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import tomllib
-from dataclasses import MISSING, dataclass, fields
-from importlib import resources
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -152,23 +149,6 @@ CURVE_KEYS = {  # TOML table -> (x key, y key)
     "moment_weft": ("curvature", "moment"),
     "moment_bias": ("curvature", "moment"),
 }
-_TEXT_KEYS = ("name", "source")
-
-
-def _materials_dir():
-    return resources.files("efabric") / "data" / "materials"
-
-
-def material_names() -> list[str]:
-    """Names of the materials shipped in efabric/data/materials (usable in load_material)."""
-    return sorted(p.name[:-5] for p in _materials_dir().iterdir() if p.name.endswith(".toml"))
-
-
-def _number(data: dict, key: str, path: str) -> float:
-    value = data[key]
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise MaterialError(f"must be a number, got {value!r}", path=path, item=key)
-    return float(value)
 
 
 def curve_from_table(table, key: str, path: str) -> PiecewiseLinearCurve:
@@ -191,48 +171,3 @@ def curve_from_table(table, key: str, path: str) -> PiecewiseLinearCurve:
         raise MaterialError("the curve must pass through (0, 0): an unloaded fabric carries no stress",
                             path=path, item=key)
     return curve
-
-
-def material_from_dict(data: dict, path: str = "<material>", default_name: str = "material") -> Material:
-    """A Material from a parsed Material TOML table (docs/formats.md "Material TOML"), SI units."""
-    scalar = [f.name for f in fields(Material) if f.name not in CURVE_KEYS and f.name not in _TEXT_KEYS]
-    required = [f.name for f in fields(Material) if f.name in scalar and f.default is MISSING]
-    for key in data:
-        if key not in scalar and key not in CURVE_KEYS and key not in _TEXT_KEYS:
-            raise MaterialError("unknown field", path=path, item=key)
-    for key in required:
-        if key not in data:
-            raise MaterialError("missing required field", path=path, item=key)
-    for key in _TEXT_KEYS:
-        if key in data and not isinstance(data[key], str):
-            raise MaterialError("must be a string", path=path, item=key)
-    values: dict = {k: _number(data, k, path) for k in scalar if k in data}
-    values.update({k: curve_from_table(data[k], k, path) for k in CURVE_KEYS if k in data})
-    name = data.get("name", default_name)
-    try:
-        return Material(name=name, source=data.get("source", ""), **values)
-    except MaterialError as err:
-        item = err.problem.split(" ", 1)[0]
-        raise MaterialError(err.problem, path=path, item=item if item in scalar else name) from None
-
-
-def load_material(path_or_name: str | Path) -> Material:
-    """A Material from a TOML file, or one of material_names() by name."""
-    spec = str(path_or_name)
-    path = Path(spec)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise MaterialError("no such material file", path=spec)
-        text = path.read_text(encoding="utf-8")
-        stem = path.stem
-    else:
-        entry = _materials_dir() / f"{spec}.toml"
-        if not entry.is_file():
-            raise MaterialError(f"unknown material; known: {', '.join(material_names())}", item=spec)
-        text = entry.read_text(encoding="utf-8")
-        stem = spec
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise MaterialError(f"not valid TOML: {err}", path=spec) from None
-    return material_from_dict(data, spec, stem)
