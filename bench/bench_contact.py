@@ -28,7 +28,7 @@ from efabric.physics.forces.loads import Gravity, MassDamping
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
 from efabric.physics.model import build_cloth_model
-from efabric.physics.solvers.implicit import ImplicitEuler
+from efabric.physics.solvers.implicit import BackwardEuler
 
 DT = 1.0 / 60.0
 THICK = 4e-3
@@ -54,14 +54,14 @@ def run(model, x, body, steps, self_collision=False, motion=None):
         sc = SelfCollider(model, thickness=THICK)
         forces.append(sc)
         handler = CollisionSet([sc, col])  # the body last: it has the final word on positions
-    solver = ImplicitEuler(model, forces, max_newton=30)
+    solver = BackwardEuler(model, forces, max_newton=30)
     state = model.state(x)
     worst, inside, crossing = np.inf, 0, 0
     t0 = time.perf_counter()
     for k in range(steps):
         if motion is not None:
             col.move_to(motion(k + 1))
-        state = solver.step(state, DT, None, handler)
+        state = solver.advance(state, DT, None, handler)
         d, _ = col.signed_distance(state.x)
         worst = min(worst, float(d.min()))
         inside = max(inside, count_inside(state.x, col.vertices, col.tris))

@@ -56,7 +56,8 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max
     from efabric.physics.forces.loads import Gravity
     from efabric.physics.forces.membrane import MembraneForce
     from efabric.physics.model import build_cloth_model
-    from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+    from efabric.physics.simulation import OnFrame, Simulation, simulate
+    from efabric.physics.solvers.implicit import SCHEMES
     from efabric.physics.solvers.ode import integrate_ode
 
     verts, tris, pins, corner = sheet_mesh(n)
@@ -73,14 +74,14 @@ def run_efabric(n: int, dt: float, seconds: float, solver: str, scheme: str, max
     if solver == "implicit":
         forces = [MembraneForce(model, projected=True), Gravity(model)]
         options = {"strict": False, "max_newton": max_newton, "newton_tol": 1e-3,
-                   "lagged": [BendingForce(model)], "scheme": scheme, "merit": merit, "refresh": refresh}
-        ImplicitEuler(model, forces, **options).step(model.state(x0), dt)  # compile outside the timing
-        stepper = ImplicitEuler(model, forces, **options)
+                   "lagged": [BendingForce(model)], "merit": merit, "refresh": refresh}
+        SCHEMES[scheme](model, forces, **options).advance(model.state(x0), dt)  # compile outside the timing
+        sim = Simulation(SCHEMES[scheme](model, forces, **options), model.state(x0))
         start, cpu = time.perf_counter(), time.process_time()
         frame = FRAME * max(1, round(dt / FRAME))  # frames never shorten the steps
-        end = simulate(stepper, model.state(x0), seconds, dt, frame_dt=frame, on_frame=record)
+        end = simulate(sim, seconds, dt, frame_dt=frame, observers=[OnFrame(record)])
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-        extra = {"scheme": scheme, "steps": end.info["step"], "newton_iterations": end.info["newton_total"],
+        extra = {"scheme": scheme, "steps": end.info["step"], "newton_iterations": sim.newton,
                  "factorizations": end.info["factorizations"], "unconverged_steps": end.info["unconverged"]}
     else:
         forces = [MembraneForce(model), BendingForce(model), Gravity(model)]

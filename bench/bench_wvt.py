@@ -112,14 +112,15 @@ def pbd_cloth(nx: int, size: float, frames: int, fps: float, scene: str, seed: i
 
 def implicit_drape(seconds: float, fps: float = 30.0) -> Animation | None:
     """A 1 m cotton sheet pinned at two corners falling under gravity, simulated by efabric's mechanics
-    core (membrane + bending + gravity, ImplicitEuler) and recorded through a .trj file; None if absent."""
+    core (membrane + bending + gravity, backward Euler) and recorded through a .trj file; None if absent."""
     try:
         from efabric.lab.library import resolve_material
         from efabric.physics.forces.bending import BendingForce
         from efabric.physics.forces.loads import Gravity
         from efabric.physics.forces.membrane import MembraneForce
         from efabric.physics.model import build_cloth_model
-        from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+        from efabric.physics.simulation import OnFrame, Simulation, simulate
+        from efabric.physics.solvers.implicit import BackwardEuler
     except ImportError:
         return None
     v2, tris = rectangle_mesh(1.0, 1.0, 16, 16)
@@ -127,14 +128,15 @@ def implicit_drape(seconds: float, fps: float = 30.0) -> Animation | None:
     fixed = np.zeros(n, bool)
     fixed[[int(np.argmin(v2[:, 0] + v2[:, 1])), int(np.argmin(-v2[:, 0] + v2[:, 1]))]] = True
     model = build_cloth_model(v2, tris, resolve_material("cotton-shirting"), fixed=fixed)
-    solver = ImplicitEuler(model, [MembraneForce(model), BendingForce(model), Gravity(model)])
+    solver = BackwardEuler(model, [MembraneForce(model), BendingForce(model), Gravity(model)])
     topo = Topology.plain(tris, v2)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "drape.trj"
         with TrajectoryWriter(path, topo) as w:
             try:
-                simulate(solver, model.state(np.column_stack([v2, np.full(n, 1.0)])), seconds,
-                         1.0 / (2 * fps), frame_dt=1.0 / fps, on_frame=lambda s: w.write(s.t, s.x))
+                sim = Simulation(solver, model.state(np.column_stack([v2, np.full(n, 1.0)])))
+                simulate(sim, seconds, 1.0 / (2 * fps), frame_dt=1.0 / fps,
+                         observers=[OnFrame(lambda s: w.write(s.t, s.x))])
             except EfabricError as err:  # the frames written before the failure stay readable
                 print(f"(implicit drape stopped early: {err}; using the frames written before it)",
                       file=sys.stderr)

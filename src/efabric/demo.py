@@ -11,6 +11,7 @@ from efabric.avatar.parametric import default_avatar
 from efabric.garment.garmentcode import garmentcode_garment
 from efabric.garment.job import PreparedGarment, run_dressing
 from efabric.garment.scene import Scene
+from efabric.io.outputs import atomic_file
 from efabric.patterns.mesh import mesh_quality
 from efabric.patterns.pipeline import prepare_garment
 from efabric.patterns.plot import save_pattern_png
@@ -80,7 +81,8 @@ def run_demo(garment: str, out: str, duration: float = 8.0, progress=None) -> di
     summary = run_dressing(PreparedGarment(pattern, seams, meshes), default_avatar("female"), scene,
                            folder, progress=progress, label=garment)
     summary["pattern"] = patterns
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with atomic_file(folder / "summary.json", "w") as fh:
+        fh.write(json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -6,13 +6,15 @@ import numpy as np
 import trimesh
 
 from efabric.garment.assemble import GarmentCloth, assemble_garment
-from efabric.garment.dressing import Dresser
+from efabric.garment.dressing import DressingSimulation, dress
 from efabric.garment.placement import Placement, place_piece
 from efabric.garment.scene import Scene
+from efabric.garment.settings import SimulationSettings
 from efabric.lab.library import resolve_material
 from efabric.patterns.mesh import PieceMesh
 from efabric.physics.collision.checks import count_inside
 from efabric.physics.grid import rectangle_mesh
+from efabric.physics.simulation import Observer
 
 
 def _cylinder_body():
@@ -46,24 +48,39 @@ def _tube(body) -> GarmentCloth:
 def test_two_seamed_rectangles_close_into_a_tube():
     body = _cylinder_body()
     cloth = _tube(body)
-    dresser = Dresser(cloth, body.vertices, body.faces, Scene())
-    assert dresser.largest_seam_gap() > 0.03
-    frames = []
-    dresser.simulate(0.6, 1 / 60, 10, on_frame=lambda t, x: frames.append(x))
-    run = dresser.run
-    assert dresser.largest_seam_gap() < 1e-3
-    assert len(run.pairs) == 0 and run.merges >= 1
-    assert run.model.n_vertices == cloth.model.n_vertices - len(cloth.seam_pairs)
-    # frames keep every original particle; the tube's hinges now cross the seams
-    assert all(f.shape == (cloth.model.n_vertices, 3) for f in frames)
-    assert len(run.model.hinges) > len(cloth.model.hinges)
-    assert np.all(np.isfinite(run.state.x))
-    assert count_inside(run.state.x, body.vertices, body.faces) == 0
+    sim = DressingSimulation(cloth, body.vertices, body.faces, Scene().dressing)
+    assert sim.largest_seam_gap() > 0.03
+    events = _Events()
+    result = dress(cloth, body.vertices, body.faces, Scene().dressing.model_copy(
+        update={"simulation": SimulationSettings(duration=0.6, time_step=1 / 60, frame_rate=10)}),
+        observers=[events])
+    assert result.checks["largest_seam_gap_m"] < 1e-3
+    assert result.checks["cloth_vertices_inside_body"] == 0
+    final = result.final_model
+    assert final.n_vertices == cloth.model.n_vertices - len(cloth.seam_pairs)
+    assert events.names.count("merge") >= 1 and events.names[-1] == "checks"
+    assert events.data[-1] == result.checks
+    # frames keep every original particle, one every 0.1 s from 0; the hinges now cross the seams
+    assert len(result.frames) == 7 and np.allclose(result.frame_times, np.arange(7) * 0.1, atol=1e-9)
+    assert all(f.shape == (cloth.model.n_vertices, 3) for f in result.frames)
+    assert len(final.hinges) > len(cloth.model.hinges)
+    assert np.all(np.isfinite(result.state.x))
+    assert count_inside(result.state.x, body.vertices, body.faces) == 0
     # each eliminated particle follows an original one that is kept, at the same place
-    rep = run.original_survivor()
+    rep = result.original_survivor
     kept = rep == np.arange(len(rep))
-    assert kept.sum() == run.model.n_vertices and np.all(kept[rep])
-    assert np.array_equal(run.original_positions()[rep], run.original_positions())
+    assert kept.sum() == final.n_vertices and np.all(kept[rep])
+    positions = result.state.x[result.survivor]
+    assert np.array_equal(positions[rep], positions) and np.array_equal(result.frames[-1], positions)
+
+
+class _Events(Observer):
+    def __init__(self):
+        self.names, self.data = [], []
+
+    def on_event(self, sim, name, data):
+        self.names.append(name)
+        self.data.append(data)
 
 
 def test_partners_placed_together_are_merged_before_the_first_step():
@@ -75,7 +92,7 @@ def test_partners_placed_together_are_merged_before_the_first_step():
     a, b = cloth.seam_pairs[:7].T  # the first side seam, placed shut
     x[b] = x[a]
     placed = GarmentCloth(cloth.model, x, cloth.seam_pairs, cloth.belt, cloth.offsets)
-    run = Dresser(placed, body.vertices, body.faces, Scene()).run
+    run = DressingSimulation(placed, body.vertices, body.faces, Scene().dressing)
     assert run.merges == 1 and run.state.t == 0.0
     assert run.model.n_vertices == cloth.model.n_vertices - 7
     assert len(run.pairs) == len(cloth.seam_pairs) - 7

@@ -8,7 +8,7 @@ from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
 from efabric.demo import demo_scene
 from efabric.garment.assemble import assemble_garment, place_garment
-from efabric.garment.dressing import Dresser
+from efabric.garment.dressing import dress
 from efabric.garment.garmentcode import garmentcode_garment
 from efabric.garment.job import PreparedGarment, run_dressing
 from efabric.garment.seaming import seam_gaps
@@ -92,11 +92,9 @@ def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data
     _, body, _, cloth = _pencil_dress_on_mean_all(real_data / "garmentcode", "jersey-knit", lift=0.08,
                                                   wrap=0.02, body="mean_all_tpose")
     scene = demo_scene("dress", duration=5.0)
-    dresser = Dresser(cloth, body.vertices, body.faces, scene)
-    dresser.simulate(scene.simulation.duration, scene.simulation.time_step, scene.simulation.frame_rate,
-                     drape_dt=scene.simulation.drape_time_step)
-    x = dresser.run.state.x
+    result = dress(cloth, body.vertices, body.faces, scene.dressing, keep_frames=False)
+    x = result.state.x
     assert x[:, 2].max() > body.landmarks["armpit"][2]  # hangs from the shoulders, not slid off
-    assert dresser.largest_seam_gap() < 1e-3
+    assert result.checks["largest_seam_gap_m"] < 1e-3
     assert count_inside(x, body.vertices, body.faces) == 0
-    assert count_intersecting_triangle_pairs(x, dresser.run.model.triangles) == 0
+    assert count_intersecting_triangle_pairs(x, result.final_model.triangles) == 0

@@ -28,7 +28,8 @@ from efabric.patterns.pieces import polygon_area
 from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.model import State, build_cloth_model
-from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+from efabric.physics.simulation import Simulation, simulate
+from efabric.physics.solvers import BackwardEuler, Control
 
 
 def _circle_polygon(p2: np.ndarray, radius: float) -> np.ndarray:
@@ -178,8 +179,8 @@ def test_stiffening_continuation_ends_at_the_real_material_equilibrium():
     start = lift(drape.p2)
     start[:, 2] += smooth_perturbation(drape.p2, 0.09, 0.15, 1e-3, seed=0, mode=6)
     held = fixed_constraints(len(start), drape.held)
-    relaxed = simulate(ImplicitEuler(drape.relax, drape.dynamic), State(start, 0 * start), 1.5, 0.02,
-                       constraints=held).x
+    relaxed = simulate(Simulation(BackwardEuler(drape.relax, drape.dynamic), State(start, 0 * start),
+                                  Control(held)), 1.5, 0.02).x
     stiff = drape._stiffened(relaxed)
     rung = dataclasses.replace(m, stretch_warp=8100.0, stretch_weft=8100.0)
     model = build_cloth_model(drape.p2, drape.model.triangles, rung)

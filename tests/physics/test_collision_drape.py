@@ -29,14 +29,14 @@ def sheet(size, cells, z, friction=0.5):
     model = build_cloth_model(p2, tris, resolve_material("cotton-shirting"))
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
               MassDamping(model, 1.0)]
-    solver = implicit.ImplicitEuler(model, forces, max_newton=30)
+    solver = implicit.BackwardEuler(model, forces, max_newton=30)
     return model, solver, model.state(np.column_stack([p2, np.full(len(p2), z)]))
 
 
 def run(solver, state, collider, steps, body):
     worst, inside = np.inf, 0
     for _ in range(steps):
-        state = solver.step(state, DT, None, collider)
+        state = solver.advance(state, DT, None, collider)
         d, _ = collider.signed_distance(state.x)
         worst = min(worst, float(d.min()))
         inside = max(inside, count_inside(state.x, *body))
@@ -77,7 +77,7 @@ def test_fast_sphere_does_not_tunnel_through_a_sheet():
     speed = 1.5  # 2.5 cm per step: 6 thicknesses, far beyond the proximity band
     for k in range(8):
         col.move_to(v0 + [0.0, 0.0, speed * DT * (k + 1)])
-        state = solver.step(state, DT, None, col)
+        state = solver.advance(state, DT, None, col)
         assert count_inside(state.x, col.vertices, col.tris) == 0
     assert col.stats["ccd_hits"] > 0
     d, _ = col.signed_distance(state.x)

@@ -78,10 +78,10 @@ def test_two_sheets_dropped_on_a_box_stay_layered():
     self_col = SelfCollider(model, thickness=THICK)
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
               MassDamping(model, 1.0), self_col]
-    solver = implicit.ImplicitEuler(model, forces, max_newton=30)
+    solver = implicit.BackwardEuler(model, forces, max_newton=30)
     state = model.state(x)
     for _ in range(45):
-        state = solver.step(state, DT, None, CollisionSet([self_col, body]))
+        state = solver.advance(state, DT, None, CollisionSet([self_col, body]))
         assert count_intersecting_triangle_pairs(state.x, model.triangles) == 0
     gap = state.x[n:, 2] - state.x[:n, 2]  # same grid positions in both sheets
     assert np.all(gap > 0.9 * THICK)

@@ -15,8 +15,9 @@ from efabric.physics.forces.loads import Gravity
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
 from efabric.physics.material import Material
-from efabric.physics.model import build_cloth_model
-from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+from efabric.physics.model import State, build_cloth_model
+from efabric.physics.simulation import Simulation, simulate
+from efabric.physics.solvers import BDF2, SCHEMES, BackwardEuler, Control
 
 SHEET = Material(name="sheet", areal_density=0.2, thickness=5e-4, stretch_warp=1000.0,
                  stretch_weft=1000.0, shear=1000.0 / 2.6, poisson_warp_weft=0.3, bending_warp=1e-6,
@@ -35,9 +36,9 @@ def hanging_sheet(n=10, size=1.0):
 def test_free_fall_matches_the_discrete_backward_euler_solution():
     model, x = hanging_sheet(4)
     model = build_cloth_model(model.uv, model.triangles, SHEET)  # nothing fixed
-    solver = ImplicitEuler(model, [Gravity(model)])
+    solver = BackwardEuler(model, [Gravity(model)])
     h, steps = 0.05, 8
-    state = simulate(solver, model.state(x), h * steps, h)
+    state = simulate(Simulation(solver, model.state(x)), h * steps, h)
     # v_k = g k h, x_n = x_0 + h sum_k v_k = x_0 + g h^2 n (n + 1)/2
     assert np.allclose(state.v[:, 2], -9.81 * h * steps)
     assert np.allclose(state.x[:, 2], 1.0 - 9.81 * h * h * steps * (steps + 1) / 2)
@@ -49,8 +50,8 @@ def test_prescribed_and_sliding_vertices():
     cons = VertexConstraints.free(model.n_vertices)
     cons.fix(np.array([0]), dv=np.array([[0.5, 0.0, 0.0]]))
     cons.slide(np.array([5]), np.array([[0.0, 0.0, 1.0]]))
-    solver = ImplicitEuler(model, [Gravity(model), MembraneForce(model)])
-    state = solver.step(model.state(x), 0.1, cons)
+    solver = BackwardEuler(model, [Gravity(model), MembraneForce(model)])
+    state = solver.advance(model.state(x), 0.1, Control(cons))
     assert np.allclose(state.v[0], [0.5, 0.0, 0.0])
     assert abs(state.v[5, 2]) < 1e-12
     assert state.v[9, 2] < -0.5  # a free vertex falls
@@ -61,8 +62,8 @@ def test_prescribed_and_sliding_vertices():
 def test_hanging_sheet_is_stable_at_large_steps(dt, scheme):
     model, x = hanging_sheet(10)
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
-    solver = ImplicitEuler(model, forces, scheme=scheme)
-    state = simulate(solver, model.state(x), 1.5, dt)
+    solver = SCHEMES[scheme](model, forces)
+    state = simulate(Simulation(solver, model.state(x)), 1.5, dt)
     assert np.all(np.isfinite(state.x))
     assert np.allclose(state.x[[0, 9]], x[[0, 9]])
     # the sheet hangs below its pins but never further than its diagonal
@@ -87,9 +88,9 @@ class _Poisoned:
 
 def test_non_finite_forces_raise_divergence_naming_the_step():
     model, x = hanging_sheet(4)
-    solver = ImplicitEuler(model, [Gravity(model), _Poisoned(model.n_vertices)], max_halvings=2)
+    solver = BackwardEuler(model, [Gravity(model), _Poisoned(model.n_vertices)], max_halvings=2)
     with pytest.raises(SolverDivergence, match=r"step 3 at t = 0.2"):
-        simulate(solver, model.state(x), 1.0, 0.1)
+        simulate(Simulation(solver, model.state(x)), 1.0, 0.1)
 
 
 def test_velocity_verlet_conserves_energy_with_the_internal_forces():
@@ -129,9 +130,9 @@ def test_lagged_terms_reach_the_same_backward_euler_step():
     membrane, bending, gravity = MembraneForce(model), BendingForce(model), Gravity(model)
     rng = np.random.default_rng(5)
     state = model.state(x + 0.01 * rng.normal(size=x.shape))
-    full = ImplicitEuler(model, [membrane, bending, gravity], newton_tol=1e-9, max_newton=30)
-    lagged = ImplicitEuler(model, [membrane, gravity], lagged=[bending], newton_tol=1e-9, max_newton=30)
-    a, b = full.step(state, 0.01), lagged.step(state, 0.01)
+    full = BackwardEuler(model, [membrane, bending, gravity], newton_tol=1e-9, max_newton=30)
+    lagged = BackwardEuler(model, [membrane, gravity], lagged=[bending], newton_tol=1e-9, max_newton=30)
+    a, b = full.advance(state, 0.01), lagged.advance(state, 0.01)
     assert np.abs(a.v - b.v).max() < 1e-6
     assert b.info["newton"] >= a.info["newton"]
 
@@ -140,9 +141,9 @@ def test_cg_and_direct_solvers_agree():
     model, x = hanging_sheet(6)
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model)]
     state = model.state(x)
-    direct = ImplicitEuler(model, forces, newton_tol=1e-8, max_newton=40).step(state, 1 / 60)
-    cg = ImplicitEuler(model, forces, newton_tol=1e-8, max_newton=40, linear_solver="cg",
-                       cg_tol=1e-10).step(state, 1 / 60)
+    direct = BackwardEuler(model, forces, newton_tol=1e-8, max_newton=40).advance(state, 1 / 60)
+    cg = BackwardEuler(model, forces, newton_tol=1e-8, max_newton=40, linear_solver="cg",
+                       cg_tol=1e-10).advance(state, 1 / 60)
     assert np.abs(direct.v - cg.v).max() < 1e-5
 
 
@@ -165,8 +166,8 @@ def _oscillator_error(scheme, h, omega=2 * np.pi, t_end=1.0):
     model = build_cloth_model(model.uv, model.triangles, SHEET)  # nothing fixed
     rest = x.copy()
     start = rest + [0.0, 0.0, 0.01]
-    solver = ImplicitEuler(model, [_Harmonic(model, rest, omega)], scheme=scheme, newton_tol=1e-12)
-    state = simulate(solver, model.state(start), t_end, h)
+    solver = SCHEMES[scheme](model, [_Harmonic(model, rest, omega)], newton_tol=1e-12)
+    state = simulate(Simulation(solver, model.state(start)), t_end, h)
     exact = 0.01 * np.cos(omega * t_end)
     return abs(state.x[0, 2] - rest[0, 2] - exact)
 
@@ -188,14 +189,14 @@ def test_bdf2_starts_with_a_backward_euler_step_and_restarts_on_a_foreign_state(
     model, x = hanging_sheet(5)
     forces = [MembraneForce(model, projected=True), Gravity(model)]
     kw = {"newton_tol": 1e-10, "max_newton": 40}
-    euler, bdf2 = ImplicitEuler(model, forces, **kw), ImplicitEuler(model, forces, scheme="bdf2", **kw)
+    euler, bdf2 = BackwardEuler(model, forces, **kw), BDF2(model, forces, **kw)
     state = model.state(x)
-    a, b = euler.step(state, 0.02), bdf2.step(state, 0.02)
+    a, b = euler.advance(state, 0.02), bdf2.advance(state, 0.02)
     assert np.abs(a.x - b.x).max() < 1e-9
     # continuing its own state: a BDF2 step (differs); from another state: backward Euler again
-    assert np.abs(euler.step(a, 0.02).x - bdf2.step(b, 0.02).x).max() > 1e-6
+    assert np.abs(euler.advance(a, 0.02).x - bdf2.advance(b, 0.02).x).max() > 1e-6
     again = model.state(a.x + 1e-3)
-    assert np.abs(euler.step(again, 0.02).x - bdf2.step(again, 0.02).x).max() < 1e-9
+    assert np.abs(euler.advance(again, 0.02).x - bdf2.advance(again, 0.02).x).max() < 1e-9
 
 
 @pytest.mark.parametrize("scheme", ["euler", "bdf2"])
@@ -206,26 +207,38 @@ def test_energy_and_residual_merits_reach_the_same_step(scheme):
     state = model.state(x + 0.01 * rng.normal(size=x.shape))
     steps = {}
     for merit in ("energy", "residual"):
-        solver = ImplicitEuler(model, forces, lagged=[BendingForce(model)], scheme=scheme, merit=merit,
+        solver = SCHEMES[scheme](model, forces, lagged=[BendingForce(model)], merit=merit,
                                newton_tol=1e-9, max_newton=60)
-        steps[merit] = solver.step(solver.step(state, 0.01), 0.01)
+        steps[merit] = solver.advance(solver.advance(state, 0.01), 0.01)
     assert np.abs(steps["energy"].v - steps["residual"].v).max() < 1e-6
 
 
-def test_unknown_scheme_or_merit_is_refused():
+def test_bdf2_history_lives_in_the_state():
+    model, x = hanging_sheet(5)
+    forces = [MembraneForce(model, projected=True), Gravity(model)]
+    kw = {"newton_tol": 1e-10, "max_newton": 40}
+    first = BDF2(model, forces, **kw).advance(model.state(x), 0.02)
+    assert first.previous is not None and np.array_equal(first.previous[0], x)
+    # a fresh solver continues a state exactly as the one that made it; without history it restarts
+    a = BDF2(model, forces, **kw).advance(first, 0.02)
+    b = BDF2(model, forces, **kw).advance(first.copy(), 0.02)
+    euler = BackwardEuler(model, forces, **kw).advance(first, 0.02)
+    assert np.array_equal(a.x, b.x) and np.abs(a.x - euler.x).max() > 1e-6
+    fresh = BDF2(model, forces, **kw).advance(State(first.x, first.v, first.t), 0.02)
+    assert np.abs(fresh.x - euler.x).max() < 1e-9
+
+
+def test_unknown_merit_is_refused():
     model, _ = hanging_sheet(3)
-    with pytest.raises(ValueError, match="scheme"):
-        ImplicitEuler(model, [Gravity(model)], scheme="rk4")
     with pytest.raises(ValueError, match="merit"):
-        ImplicitEuler(model, [Gravity(model)], merit="work")
+        BackwardEuler(model, [Gravity(model)], merit="work")
 
 
 def test_bdf2_non_finite_forces_raise_divergence_naming_the_step():
     model, x = hanging_sheet(4)
-    solver = ImplicitEuler(model, [Gravity(model), _Poisoned(model.n_vertices)], max_halvings=2,
-                           scheme="bdf2")
+    solver = BDF2(model, [Gravity(model), _Poisoned(model.n_vertices)], max_halvings=2)
     with pytest.raises(SolverDivergence, match=r"step 3 at t = 0.2"):
-        simulate(solver, model.state(x), 1.0, 0.1)
+        simulate(Simulation(solver, model.state(x)), 1.0, 0.1)
 
 
 def test_bdf2_sheet_rests_on_a_box_without_penetration():
@@ -244,10 +257,10 @@ def test_bdf2_sheet_rests_on_a_box_without_penetration():
     model = build_cloth_model(p2, tris, resolve_material("cotton-shirting"))
     forces = [MembraneForce(model, projected=True), BendingForce(model, psd=True), Gravity(model),
               MassDamping(model, 1.0)]
-    solver = ImplicitEuler(model, forces, max_newton=30, scheme="bdf2")
+    solver = BDF2(model, forces, max_newton=30)
     state = model.state(np.column_stack([p2, np.full(len(p2), 0.13)]))
     for _ in range(60):
-        state = solver.step(state, 1 / 60, None, col)
+        state = solver.advance(state, 1 / 60, None, col)
         assert count_inside(state.x, *body) == 0
     assert col.signed_distance(state.x)[0].min() > 0.99 * 4e-3
     top = np.abs(state.x[:, :2]).max(axis=1) < 0.14

@@ -13,7 +13,8 @@ from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.grid import rectangle_mesh
 from efabric.physics.material import Material
 from efabric.physics.model import build_cloth_model
-from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+from efabric.physics.simulation import Simulation, simulate
+from efabric.physics.solvers import BackwardEuler
 from efabric.physics.solvers.ode import integrate_ode
 
 SHEET = Material(name="sheet", areal_density=0.2, thickness=5e-4, stretch_warp=100.0,
@@ -53,7 +54,7 @@ def test_pinned_sheet_keeps_pins_and_implicit_euler_converges_to_it():
     # backward Euler is first order: halving dt halves its distance to the ODE solution
     errs = []
     for dt in (1e-3, 5e-4):
-        be = simulate(ImplicitEuler(model, forces, newton_tol=1e-8), model.state(x), 0.2, dt)
+        be = simulate(Simulation(BackwardEuler(model, forces, newton_tol=1e-8), model.state(x)), 0.2, dt)
         errs.append(np.abs(be.x - bdf.x).max())
     assert 1.7 < errs[0] / errs[1] < 2.3
 

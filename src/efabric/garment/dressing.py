@@ -1,62 +1,32 @@
-"""The server step of the paper (section 3): avatar collisions, self-collisions, integration, seams.
-
-Seam pairs are pulled together by springs and merged once closer than the merge distance; the
-model is then rebuilt (hinges across the seam) and the step goes on with fewer particles.
-Frames keep every original particle: an eliminated one follows its survivor.
-"""
+"""The server step of the paper (section 3) as a Simulation: avatar collisions, self-collisions,
+integration, seams that pull pieces together and merge their particles (docs/dressing.md)."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from efabric.garment.assemble import GarmentCloth
-from efabric.garment.scene import Scene
 from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_gaps
+from efabric.garment.settings import DressingSettings
 from efabric.physics.collision.body import BodyCollider
-from efabric.physics.collision.checks import intersecting_triangle_pairs
+from efabric.physics.collision.checks import (
+    count_inside,
+    count_intersecting_triangle_pairs,
+    intersecting_triangle_pairs,
+)
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.collision.untangle import untangle
-from efabric.physics.forces.bending import BendingForce
-from efabric.physics.forces.loads import Gravity, MassDamping, ScaledForce, Wind
-from efabric.physics.forces.membrane import MembraneForce
+from efabric.physics.forces.cloth import cloth_forces
 from efabric.physics.model import ClothModel, State
-from efabric.physics.solvers.implicit import ImplicitEuler
+from efabric.physics.simulation import FrameRecorder, Observer, Simulation, simulate
+from efabric.physics.solvers.implicit import BackwardEuler
 
-FrameCallback = Callable[[float, np.ndarray], None]
 MERGE_EVERY = 10
 STALL = 0.95
-
-
-@dataclass
-class DressingRun:
-    """Where a dressing simulation stands: the current (merged) model and state, the map from
-    original particles to current ones, the open seam pairs and the timing per phase."""
-
-    model: ClothModel
-    state: State
-    survivor: np.ndarray
-    pairs: np.ndarray
-    original_pairs: np.ndarray
-    belt: np.ndarray
-    timings: dict[str, float] = field(default_factory=dict)
-    merges: int = 0
-    steps: int = 0
-    newton: int = 0
-
-    def original_survivor(self) -> np.ndarray:
-        """For each original particle, the original particle it now moves with (itself if kept)."""
-        rep = np.full(self.model.n_vertices, len(self.survivor), dtype=np.int64)
-        np.minimum.at(rep, self.survivor, np.arange(len(self.survivor)))
-        return rep[self.survivor]
-
-    def original_positions(self) -> np.ndarray:
-        """Positions of every original particle (n_original, 3)."""
-        return self.state.x[self.survivor]
 
 
 class _Timed:
@@ -82,135 +52,143 @@ class _Timed:
         return self._timed(self.inner.end_step, x_start, x_end, v_end, dt)
 
 
-class Dresser:
-    """Runs the dressing of one assembled garment on a body under a scene's settings."""
+class DressingSimulation(Simulation):
+    """One assembled garment dressed on a body under plain settings; knows nothing of scenes or
+    files. Seam joining comes first (gravity off, springs on), then draping. Merges rebuild the
+    model, so frames keep every original particle: an eliminated one follows its survivor.
 
-    def __init__(self, cloth: GarmentCloth, body_vertices: np.ndarray, body_faces: np.ndarray, scene: Scene):
-        self.scene = scene
+    Events: "merge" (merged, open pairs), "seams_closed" (t), "untangle" (crossing pairs)."""
+
+    solver_class = BackwardEuler
+
+    def __init__(self, cloth: GarmentCloth, body_vertices: np.ndarray, body_faces: np.ndarray,
+                 settings: DressingSettings):
+        self.settings = settings
         self.body_vertices = np.asarray(body_vertices, dtype=float)
         self.body_faces = np.asarray(body_faces, dtype=np.int64)
-        n = cloth.model.n_vertices
-        self.run = run = DressingRun(
-            model=cloth.model,
-            state=cloth.model.state(cloth.positions),
-            survivor=np.arange(n),
-            pairs=cloth.seam_pairs.copy(),
-            original_pairs=cloth.seam_pairs.copy(),
-            belt=cloth.belt.copy(),
-        )
-        self.draping = not self._joining()
+        self.original_model = cloth.model
+        self.model: ClothModel = cloth.model
+        self.survivor = np.arange(cloth.model.n_vertices)
+        self.pairs = cloth.seam_pairs.copy()
+        self.original_pairs = cloth.seam_pairs.copy()
+        self.belt = cloth.belt.copy()
+        self.timings: dict[str, float] = {}
+        self.merges = 0
+        self.draping = not self._joining_at(0.0)
         self._worst_gap: float | None = None
         self._released = False
+        super().__init__(None, cloth.model.state(cloth.positions))
         self._build()
         # placement may leave points in the body (bands shorter than the fitted ellipse)
-        run.state.x = self.body.project_out(run.state.x)[0]
+        self.state.x = self.body.project_out(self.state.x)[0]
         # partners placed together (edges of panels laid out side by side) are one from the start
-        together = seam_gaps(run.state.x, run.pairs) < scene.seams.merge_distance
+        together = seam_gaps(self.state.x, self.pairs) < settings.seams.merge_distance
         if together.any():
-            self._merge(together, scene.simulation.time_step)
+            self._merge(together)
 
     def _build(self) -> None:
-        """Force terms, solver and collision handler for the current model."""
-        s, run = self.scene, self.run
-        model = run.model
-        g = s.loads.gravity
+        """Force terms, solver and collision handlers for the current model."""
+        s, model = self.settings, self.model
+        forces = cloth_forces(model, self.solver_class.jacobian, gravity=s.loads.gravity,
+                              damping=s.loads.damping, wind=s.loads.wind, wind_drag=s.loads.wind_drag)
         # seam joining first (the paper's two phases): gravity waits until the seams have closed
-        self.gravity = ScaledForce(Gravity(model, g), 1.0 if self.draping else 0.0)
-        forces = [
-            MembraneForce(model, projected=True),
-            BendingForce(model, psd=True),
-            self.gravity,
-            MassDamping(model, s.loads.damping),
-        ]
-        if len(run.pairs):
-            forces.append(SeamSprings(model.n_vertices, run.pairs, s.seams.stiffness, s.seams.damping,
+        self.gravity = forces[2]
+        self.gravity.factor = 1.0 if self.draping else 0.0
+        if len(self.pairs):
+            forces.append(SeamSprings(model.n_vertices, self.pairs, s.seams.stiffness, s.seams.damping,
                                       s.seams.reach))
-        if any(s.loads.wind):
-            forces.append(Wind(model, s.loads.wind, s.loads.wind_drag))
-        # precision: RMS velocity residual (m/s) at which Newton stops; a step that has not reached
-        # it after max_newton iterations is accepted as an inexact Newton step (strict=False)
         handlers = []
         self.layers = None
         if s.collision.self_collision:
             layers = SelfCollider(model, s.collision.thickness)
-            if len(run.pairs):
-                layers.ignore(np.unique(run.pairs))
+            if len(self.pairs):
+                layers.ignore(np.unique(self.pairs))
             forces.append(layers)  # repulsion as a force; impulses and CCD as a handler
             handlers.append(layers)
             self.layers = layers
-        timed = [_Timed(f, run.timings, "forces") for f in forces]
-        self.solver = ImplicitEuler(model, timed, newton_tol=s.simulation.precision,
-                                    max_newton=s.simulation.newton_iterations, strict=False,
-                                    linear_solver=s.simulation.linear_solver)
+        timed = [_Timed(f, self.timings, "forces") for f in forces]
+        # a step that has not reached `precision` after newton_iterations is accepted (strict=False)
+        self.solver = self.solver_class(model, timed, newton_tol=s.simulation.precision,
+                                        max_newton=s.simulation.newton_iterations, strict=False,
+                                        linear_solver=s.simulation.linear_solver)
         body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
-                            s.collision.friction, fixed=model.fixed, gravity=g)
-        if len(run.pairs):
-            body.mark_seam(np.unique(run.pairs))
-        if len(run.belt) and self.draping:
-            body.mark_sticky(run.belt)  # belts stick once the seams are closed, not while joining
+                            s.collision.friction, fixed=model.fixed, gravity=s.loads.gravity)
+        if len(self.pairs):
+            body.mark_seam(np.unique(self.pairs))
+        if len(self.belt) and self.draping:
+            body.mark_sticky(self.belt)  # belts stick once the seams are closed, not while joining
         self.body = body
         # the body last on positions; self-collision checks the whole step again after its push-out
-        self.collision = _Timed(CollisionSet([*handlers, body], recheck=self.layers), run.timings,
-                                "collisions")
+        self.contacts = _Timed(CollisionSet([*handlers, body], recheck=self.layers), self.timings,
+                               "collisions")
+
+    def _joining_at(self, t: float) -> bool:
+        return bool(len(self.pairs)) and t < self.settings.seams.closing_time
+
+    def _joining(self) -> bool:
+        """Still in the seam-joining phase: pairs open and within the closing time."""
+        return self._joining_at(self.state.t)
 
     def _start_draping(self) -> None:
         """End of the seam-joining phase: gravity on, belt points may stick to the body."""
         self.draping = True
         self.gravity.factor = 1.0
-        if len(self.run.belt):
-            self.body.mark_sticky(self.run.belt)
+        if len(self.belt):
+            self.body.mark_sticky(self.belt)
+        self.emit("seams_closed", t=self.state.t, open_pairs=int(len(self.pairs)))
 
-    def _joining(self) -> bool:
-        """Still in the seam-joining phase: pairs open and within the closing time."""
-        return bool(len(self.run.pairs)) and self.run.state.t < self.scene.seams.closing_time
+    def frame_positions(self) -> np.ndarray:
+        """Positions of every original particle (n_original, 3)."""
+        return self.state.x[self.survivor]
+
+    def step_size(self, dt: float) -> float:
+        """drape_time_step once every seam is closed and gravity is on, else dt."""
+        drape = self.settings.simulation.drape_time_step
+        return drape if drape and self.draping and not len(self.pairs) else dt
 
     def step(self, dt: float) -> None:
         """One server step, then merging of the seam pairs that have closed."""
-        run = self.run
         if not self.draping and not self._joining():
             self._start_draping()
         t0 = time.perf_counter()
-        run.state = self.solver.step(run.state, dt, collision=self.collision)
-        run.steps += 1
-        run.newton += int(run.state.info.get("newton", 0))
+        super().step(dt)
         t1 = time.perf_counter()
-        run.timings["step"] = run.timings.get("step", 0.0) + t1 - t0  # forces and collisions included
+        self.timings["step"] = self.timings.get("step", 0.0) + t1 - t0  # forces and collisions included
         # merges rebuild the model, so they are batched: every MERGE_EVERY steps, or when all closed
-        if len(run.pairs):
-            gaps = seam_gaps(run.state.x, run.pairs)
-            close = gaps < self.scene.seams.merge_distance
-            if run.steps % MERGE_EVERY == 0 or not self._joining():
+        if len(self.pairs):
+            gaps = seam_gaps(self.state.x, self.pairs)
+            close = gaps < self.settings.seams.merge_distance
+            if self.steps % MERGE_EVERY == 0 or not self._joining():
                 close |= self._sewn(gaps)
-            if close.all() or (close.any() and run.steps % MERGE_EVERY == 0):
-                self._merge(close, dt)
-        elif self.layers is not None and (self._released or run.steps % MERGE_EVERY == 0):
+            if close.all() or (close.any() and self.steps % MERGE_EVERY == 0):
+                self._merge(close)
+        elif self.layers is not None and (self._released or self.steps % MERGE_EVERY == 0):
             self._release_tangles()
-        run.timings["seams"] = run.timings.get("seams", 0.0) + time.perf_counter() - t1
+        self.timings["seams"] = self.timings.get("seams", 0.0) + time.perf_counter() - t1
 
     def _release_tangles(self) -> None:
-        """Once the seams are closed, untangle cloth that was left intersecting (partners pass by
-        each other while open seams are out of self-collision): the intersection contour is shrunk
-        (`untangle`, then out of the body); the vertices of triangles that still cross are out of
-        self-collision until they no longer do, so membrane and bending forces can pull the rest
-        straight. Checked every MERGE_EVERY steps, and every step while a tangle is released."""
-        run = self.run
-        tangled = intersecting_triangle_pairs(run.state.x, run.model.triangles)
+        """Once the seams are closed, untangle cloth left intersecting (partners pass by each other
+        while open seams are out of self-collision): the intersection contour is shrunk, then out
+        of the body; vertices of triangles that still cross leave self-collision until they no
+        longer do, so membrane and bending can pull the rest straight (docs/dressing.md)."""
+        tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles)
         if len(tangled):
-            d = untangle(run.state.x, run.model.triangles, ~run.model.fixed,
-                         step=0.25 * self.scene.collision.thickness)
+            self.emit("untangle", crossing_pairs=int(len(tangled)))
+            d = untangle(self.state.x, self.model.triangles, ~self.model.fixed,
+                         step=0.25 * self.settings.collision.thickness)
             moved = np.any(d != 0.0, axis=1)
-            x = run.state.x + d
+            x = self.state.x + d
             x[moved] = self.body.project_out(x[moved])[0]
-            run.state = State(x, run.state.v, run.state.t, run.state.info)
-            tangled = intersecting_triangle_pairs(run.state.x, run.model.triangles)
+            self.state = State(x, self.state.v, self.state.t, self.state.info)
+            tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles)
         if len(tangled) or self._released:
-            self.layers.ignore(np.unique(run.model.triangles[tangled.ravel()]))
+            self.layers.ignore(np.unique(self.model.triangles[tangled.ravel()]))
             self._released = bool(len(tangled))
 
     def _sewn(self, gaps: np.ndarray) -> np.ndarray:
         """Pairs sewn shut where they are: once the closing has stalled (the largest gap shrank by
         less than STALL over MERGE_EVERY steps), those within sew_distance; all of them once the
-        closing time is over. The springs cannot close the last millimetres where cloth tension
+        closing time is over. Springs cannot close the last millimetres where cloth tension
         balances them, nor pull a partner caught on the other side of an arm."""
         if not self._joining():
             return np.ones(len(gaps), dtype=bool)
@@ -218,59 +196,95 @@ class Dresser:
         self._worst_gap = worst
         if last is None or worst < STALL * last:
             return np.zeros(len(gaps), dtype=bool)
-        return gaps < self.scene.seams.sew_distance
+        return gaps < self.settings.seams.sew_distance
 
-    def _merge(self, mask: np.ndarray, dt: float) -> None:
-        run = self.run
+    def _merge(self, mask: np.ndarray) -> None:
         previous = self.body
-        res: MergeResult = merge_pairs(run.model, run.state.x, run.state.v, run.pairs, mask)
+        res: MergeResult = merge_pairs(self.model, self.state.x, self.state.v, self.pairs, mask)
         # where each merged particle was: its lowest-numbered original's position
         first = np.full(res.model.n_vertices, len(res.survivor), dtype=np.int64)
         np.minimum.at(first, res.survivor, np.arange(len(res.survivor)))
-        before = run.state.x[first]
+        before = self.state.x[first]
         # a survivor at the midpoint of partners on either side of a curved body can be inside it
         x = res.x
-        joined = np.unique(res.survivor[run.pairs[mask]])
+        joined = np.unique(res.survivor[self.pairs[mask]])
         x[joined] = previous.project_out(x[joined])[0]
-        run.survivor = res.survivor[run.survivor]
-        run.model = res.model
-        run.pairs = res.remaining_pairs
-        run.belt = np.unique(res.survivor[run.belt]) if len(run.belt) else run.belt
-        run.merges += 1
-        run.state = State(x, res.v, run.state.t, run.state.info)
+        self.survivor = res.survivor[self.survivor]
+        self.model = res.model
+        self.pairs = res.remaining_pairs
+        self.belt = np.unique(res.survivor[self.belt]) if len(self.belt) else self.belt
+        self.merges += 1
         self._build()
         if self.layers is not None:
             # the merge moves are checked like a step's motion, so they push cloth aside instead of
             # through it; the velocities stay the merged ones
-            x, _ = self.layers.end_step(before, x, (x - before) / dt, dt)
-            run.state = State(x, res.v, run.state.t, run.state.info)
+            x = self.layers.resolve_motion(before, x)
+        self.state = State(x, res.v, self.state.t, self.state.info)
         self.body.renumber_stuck(previous, res.survivor)
+        self.emit("merge", merged=int(mask.sum()), open_pairs=int(len(self.pairs)))
 
-    def simulate(
-        self, duration: float, dt: float, frame_rate: float,
-        on_frame: FrameCallback | None = None, progress: Callable[[float], None] | None = None,
-        drape_dt: float | None = None,
-    ) -> None:
-        """Advance `duration` s in steps of dt (drape_dt once every seam is closed and gravity is on),
-        calling on_frame(t, original_positions) at frame_rate."""
-        frame_dt = 1.0 / frame_rate
-        next_frame = self.run.state.t
-        if on_frame is not None:
-            on_frame(self.run.state.t, self.run.original_positions())
-            next_frame += frame_dt
-        end = self.run.state.t + duration
-        while self.run.state.t < end - 1e-9:
-            h = drape_dt if drape_dt and self.draping and not len(self.run.pairs) else dt
-            self.step(min(h, end - self.run.state.t))
-            t = self.run.state.t
-            if on_frame is not None and t >= next_frame - 1e-9:
-                on_frame(t, self.run.original_positions())
-                next_frame += frame_dt * max(1.0, np.floor((t - next_frame) / frame_dt + 1e-9) + 1.0)
-            if progress is not None:
-                progress(t)
+    def original_survivor(self) -> np.ndarray:
+        """For each original particle, the original particle it now moves with (itself if kept)."""
+        rep = np.full(self.model.n_vertices, len(self.survivor), dtype=np.int64)
+        np.minimum.at(rep, self.survivor, np.arange(len(self.survivor)))
+        return rep[self.survivor]
 
     def largest_seam_gap(self) -> float:
         """The largest distance between original seam partners, m (0 once all merged)."""
-        if not len(self.run.original_pairs):
+        if not len(self.original_pairs):
             return 0.0
-        return float(seam_gaps(self.run.original_positions(), self.run.original_pairs).max())
+        return float(seam_gaps(self.frame_positions(), self.original_pairs).max())
+
+    def run(self, duration: float | None = None, observers: list[Observer] | tuple = ()) -> State:
+        """Advance `duration` s (default: the settings'), frames at the settings' frame rate."""
+        sim = self.settings.simulation
+        t_end = self.state.t + (sim.duration if duration is None else duration)
+        return simulate(self, t_end, sim.time_step, frame_dt=1.0 / sim.frame_rate, observers=observers,
+                        land_on_frames=False)
+
+
+@dataclass
+class DressingResult:
+    """A dressed garment in memory: the cloth as assembled and as it ends (merged), the map between
+    them, the frames and the final checks."""
+
+    model: ClothModel
+    final_model: ClothModel
+    state: State
+    survivor: np.ndarray
+    original_survivor: np.ndarray
+    frame_times: np.ndarray
+    frames: list[np.ndarray]
+    checks: dict = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return (f"DressingResult({self.model.n_vertices} vertices, {len(self.frames)} frames to "
+                f"t={self.state.t:.3g} s, checks {self.checks})")
+
+
+def final_checks(sim: DressingSimulation) -> dict:
+    """What a user looks at after a run: the largest seam gap, cloth vertices inside the body and
+    intersecting cloth triangle pairs."""
+    x = sim.state.x
+    return {
+        "largest_seam_gap_m": sim.largest_seam_gap(),
+        "cloth_vertices_inside_body": int(count_inside(x, sim.body_vertices, sim.body_faces)),
+        "intersecting_cloth_triangle_pairs": int(count_intersecting_triangle_pairs(x, sim.model.triangles)),
+    }
+
+
+def dress(cloth: GarmentCloth, body_vertices: np.ndarray, body_faces: np.ndarray,
+          settings: DressingSettings | None = None, observers: list[Observer] | tuple = (),
+          keep_frames: bool = True) -> DressingResult:
+    """Dress `cloth` on the body mesh and return the result in memory (frames when keep_frames);
+    observers see every frame, step and event as it happens."""
+    sim = DressingSimulation(cloth, body_vertices, body_faces, settings or DressingSettings())
+    recorder = FrameRecorder()
+    sim.run(observers=[recorder, *observers] if keep_frames else list(observers))
+    checks = final_checks(sim)
+    sim.emit("checks", **checks)
+    return DressingResult(model=sim.original_model, final_model=sim.model, state=sim.state,
+                          survivor=sim.survivor, original_survivor=sim.original_survivor(),
+                          frame_times=np.array(recorder.times), frames=recorder.positions, checks=checks,
+                          timings=dict(sim.timings))

@@ -10,20 +10,21 @@ from pathlib import Path
 
 import numpy as np
 
-from efabric.errors import ConfigError
+from efabric.errors import ConfigError, EfabricError
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
-from efabric.garment.dressing import Dresser
+from efabric.garment.dressing import DressingSimulation, final_checks
 from efabric.garment.placement import Placement, grain_frame
 from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
 from efabric.io.animation import Topology
+from efabric.io.outputs import atomic_file
 from efabric.io.trj import TrajectoryWriter
 from efabric.lab.library import resolve_material
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.seams import Seam
-from efabric.physics.collision.checks import count_inside, count_intersecting_triangle_pairs
 from efabric.physics.material import Material
+from efabric.physics.simulation import Observer, Progress, Simulation
 
 RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed around the body
 
@@ -85,59 +86,87 @@ def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
     return None
 
 
+class _TrajectoryFrames(Observer):
+    """Writes each frame of a dressing simulation to a .trj as it is made (positions as float32)."""
+
+    def __init__(self, writer: TrajectoryWriter):
+        self.writer = writer
+
+    def on_frame(self, sim: Simulation) -> None:
+        self.writer.write(sim.state.t, sim.frame_positions().astype(np.float32))
+
+    def on_end(self, sim: DressingSimulation) -> None:
+        self.writer.set_survivor(sim.original_survivor())
+
+
 def run_dressing(
     garment: PreparedGarment, avatar, scene: Scene, out: Path,
     placements: dict[str, Placement] | None = None,
     progress: Callable[[float], None] | None = None, label: str = "garment", base: Path | None = None,
+    observers: list[Observer] | tuple = (),
 ) -> dict:
     """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures; material
-    paths are taken from `base` (the scene file's folder)."""
-    out.mkdir(parents=True, exist_ok=True)
+    paths are taken from `base` (the scene file's folder).
+
+    Everything is checked before out/ is touched; the trajectory is written under a temporary name
+    and renamed at the end, so a failed or interrupted run leaves earlier results as they were and
+    keeps what it simulated as out/<label>.partial.trj."""
     wall0 = time.perf_counter()
     placements = placements or default_placements(garment, avatar)
     positions = place_garment(garment.meshes, placements, avatar)
     materials = scene_materials(scene, garment, base)
     fixed = [(p, int(i)) for p, _, i in (f.rpartition(":") for f in scene.fixed)]
     cloth: GarmentCloth = assemble_garment(garment.meshes, garment.seams, materials, positions, fixed)
-    dresser = Dresser(cloth, avatar.vertices, avatar.faces, scene)
+    sim = DressingSimulation(cloth, avatar.vertices, avatar.faces, scene.dressing)
     model = cloth.model
     topology = Topology(
         triangles=model.triangles, piece=model.piece, uv=model.uv.astype(np.float32),
         survivor=np.arange(model.n_vertices), piece_names=model.piece_names,
     )
+    out.mkdir(parents=True, exist_ok=True)
     trj = out / f"{label}.trj"
-    sim = scene.simulation
-    with TrajectoryWriter(trj, topology) as writer:
-        dresser.simulate(sim.duration, sim.time_step, sim.frame_rate,
-                         on_frame=lambda t, x: writer.write(t, x.astype(np.float32)), progress=progress,
-                         drape_dt=sim.drape_time_step)
-        writer.set_survivor(dresser.run.original_survivor())
+    part = out / f".{label}.trj.part"
+    watchers = [*observers] + ([Progress(progress)] if progress is not None else [])
+    try:
+        with TrajectoryWriter(part, topology) as writer:
+            sim.run(observers=[_TrajectoryFrames(writer), *watchers])
+    except BaseException as err:
+        if part.exists() and part.stat().st_size:
+            kept = out / f"{label}.partial.trj"
+            part.replace(kept)
+            if isinstance(err, EfabricError):
+                raise type(err)(f"{err.problem} (the frames so far are in {kept})", path=err.path,
+                                item=err.item) from None
+        part.unlink(missing_ok=True)
+        raise
+    checks = final_checks(sim)
+    sim.emit("checks", **checks)
     wall = time.perf_counter() - wall0
-    run = dresser.run
-    x = run.state.x
+    sim_settings = scene.simulation
     summary = {
         "garment": label,
         "vertices": int(model.n_vertices),
         "triangles": int(model.n_triangles),
-        "vertices_after_seaming": int(run.model.n_vertices),
+        "vertices_after_seaming": int(sim.model.n_vertices),
         "avatar_triangles": int(len(avatar.faces)),
-        "simulated_seconds": float(run.state.t),
+        "simulated_seconds": float(sim.state.t),
         "wall_seconds": round(wall, 3),
-        "time_step_s": sim.time_step,
-        "drape_time_step_s": sim.drape_time_step or sim.time_step,
-        "steps": run.steps,
-        "newton_iterations": run.newton,
-        "seam_pairs": int(len(run.original_pairs)),
-        "largest_seam_gap_m": dresser.largest_seam_gap(),
-        "cloth_vertices_inside_body": int(count_inside(x, avatar.vertices, avatar.faces)),
-        "intersecting_cloth_triangle_pairs": int(count_intersecting_triangle_pairs(x, run.model.triangles)),
-        "time_split_s": {k: round(v, 3) for k, v in run.timings.items()},
+        "time_step_s": sim_settings.time_step,
+        "drape_time_step_s": sim_settings.drape_time_step or sim_settings.time_step,
+        "steps": sim.steps,
+        "newton_iterations": sim.newton,
+        "seam_pairs": int(len(sim.original_pairs)),
+        **checks,
+        "time_split_s": {k: round(v, 3) for k, v in sim.timings.items()},
         "trajectory": trj.name,
         "picture": f"{label}.png",
     }
-    render_dressed(out / f"{label}.png", (avatar.vertices, avatar.faces), (x, run.model.triangles),
-                   title=f"{label}: {summary['simulated_seconds']:.1f} s simulated")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with atomic_file(out / f"{label}.png") as fh:
+        render_dressed(fh, (avatar.vertices, avatar.faces), (sim.state.x, sim.model.triangles),
+                       title=f"{label}: {summary['simulated_seconds']:.1f} s simulated")
+    part.replace(trj)
+    with atomic_file(out / "summary.json", "w") as fh:
+        fh.write(json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from efabric.physics.forces.base import ForceResult
-from efabric.physics.model import ClothModel, mesh_topology
+from efabric.physics.model import ClothModel
 
 
 class SeamSprings:
@@ -95,48 +95,14 @@ class MergeResult:
 def merge_pairs(
     model: ClothModel, x: np.ndarray, v: np.ndarray, pairs: np.ndarray, mask: np.ndarray
 ) -> MergeResult:
-    """Merge the seam pairs selected by `mask` into single particles and rebuild the topology.
-
-    The survivor sits at the pair's mass-weighted midpoint with momentum conserved; triangles
-    keep their own rest shapes (rest_tri_uv), so edges and hinges across the seam come from
-    the rebuilt topology and the seam bends like cloth. Pairs not merged are returned renumbered.
-    """
+    """Merge the seam pairs selected by `mask` (ClothModel.merge_vertices: mass-weighted midpoints,
+    topology rebuilt so the seam bends like cloth); pairs not merged are returned renumbered."""
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     n = model.n_vertices
     joined = pairs[mask]
     graph = sp.coo_matrix((np.ones(len(joined)), (joined[:, 0], joined[:, 1])), shape=(n, n))
     _, survivor = connected_components(graph, directed=False)
-    # each merged particle keeps the piece and uv of its lowest-numbered original
-    keep = np.full(survivor.max() + 1, n, dtype=np.int64)
-    np.minimum.at(keep, survivor, np.arange(n))
-    m = len(keep)
-    mass = np.bincount(survivor, weights=model.mass, minlength=m)
-    px = np.zeros((m, 3))
-    pv = np.zeros((m, 3))
-    np.add.at(px, survivor, model.mass[:, None] * x)
-    np.add.at(pv, survivor, model.mass[:, None] * v)
-    new_x = px / mass[:, None]
-    new_v = pv / mass[:, None]
-    tris = survivor[model.triangles]
-    good = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
-    tris = tris[good]
-    edges, edge_tris, hinges, hinge_tris = mesh_topology(tris, allow_nonmanifold=True)
-    fixed = np.zeros(m, dtype=bool)
-    np.logical_or.at(fixed, survivor, model.fixed)
-    new_model = replace(
-        model,
-        triangles=tris,
-        rest_tri_uv=model.rest_tri_uv[good],
-        tri_material=model.tri_material[good],
-        mass=mass,
-        edges=edges,
-        edge_triangles=edge_tris,
-        hinges=hinges,
-        hinge_triangles=hinge_tris,
-        fixed=fixed,
-        piece=model.piece[keep],
-        uv=model.uv[keep],
-    )
+    new_model, new_x, new_v = model.merge_vertices(survivor, x, v)
     rest = survivor[pairs[~mask]]
     rest = rest[rest[:, 0] != rest[:, 1]]
     return MergeResult(new_model, new_x, new_v, survivor, rest)

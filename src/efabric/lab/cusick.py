@@ -40,12 +40,14 @@ from efabric.physics.collision.checks import count_inside, count_intersecting_tr
 from efabric.physics.collision.combined import CollisionSet
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.constraints import VertexConstraints
-from efabric.physics.forces.bending import BendingForce, mirror_points
-from efabric.physics.forces.loads import Gravity, MassDamping
+from efabric.physics.forces.bending import mirror_points
+from efabric.physics.forces.cloth import cloth_forces
+from efabric.physics.forces.loads import Gravity
 from efabric.physics.forces.membrane import MembraneForce
 from efabric.physics.material import Material
 from efabric.physics.model import State, build_cloth_model
-from efabric.physics.solvers.implicit import ImplicitEuler, simulate
+from efabric.physics.simulation import Simulation, simulate
+from efabric.physics.solvers import BackwardEuler, Control, StaticSolver
 
 DISC_DIAMETER = 0.18  # m
 SPECIMEN_DIAMETERS = (0.24, 0.30, 0.36)  # m, Cusick's three sizes; 30 cm is the standard
@@ -266,12 +268,12 @@ class _Drape:
         edges = boundary_edges_on(self.model, self.held)
         self.clamp = {"clamped_edges": edges, "clamp_points": mirror_points(self.model, edges, lift(self.p2))}
         self.gravity = Gravity(self.relax, (0.0, 0.0, -STANDARD_GRAVITY))
-        self.dynamic = [MembraneForce(self.relax, projected=True),
-                        BendingForce(self.relax, psd=True, **self.clamp),
-                        self.gravity, MassDamping(self.relax, damping)]
-        self.settling = [MembraneForce(self.model, projected=True),
-                         BendingForce(self.model, psd=True, **self.clamp), *self.dynamic[2:]]
-        self.terms = [MembraneForce(self.model), BendingForce(self.model, **self.clamp)]
+        membrane, bending, damped = cloth_forces(self.relax, BackwardEuler.jacobian, gravity=None,
+                                                 damping=damping, clamp=self.clamp)
+        self.dynamic = [membrane, bending, self.gravity, damped]
+        self.settling = [*cloth_forces(self.model, BackwardEuler.jacobian, gravity=None,
+                                       clamp=self.clamp)[:2], *self.dynamic[2:]]
+        self.terms = cloth_forces(self.model, StaticSolver.jacobian, gravity=None, clamp=self.clamp)[:2]
         self.thickness = max(material.thickness, MIN_CONTACT_THICKNESS)
         self.pedestal = pedestal_mesh(rd, -self.thickness)
 
@@ -317,14 +319,14 @@ class _Drape:
             layers.ignore(self.held)
             dynamic.append(layers)
             collision = CollisionSet([layers, body])  # the body collider runs last
-        stepper = ImplicitEuler(self.relax, dynamic, max_newton=20)
+        control = Control(cons)
         try:
-            state = simulate(stepper, State(x0, np.zeros_like(x0)), relax_time, dt, constraints=cons,
-                             collision=collision)
+            state = simulate(Simulation(BackwardEuler(self.relax, dynamic, max_newton=20),
+                                        State(x0, np.zeros_like(x0)), control, collision), relax_time, dt)
         except SolverDivergence:  # a fold snapping through at the fine edge: once more in quarter steps
             dt *= 0.25
-            state = simulate(stepper, State(x0, np.zeros_like(x0)), relax_time, dt, constraints=cons,
-                             collision=collision)
+            state = simulate(Simulation(BackwardEuler(self.relax, dynamic, max_newton=20),
+                                        State(x0, np.zeros_like(x0)), control, collision), relax_time, dt)
         x, converged, relaxed_x = state.x, False, state.x
         if self.collisions:
             layers.begin_step(state.x, state.v, dt, VertexConstraints.free(n))
@@ -338,10 +340,9 @@ class _Drape:
             if converged:
                 break
             if retry:  # Newton stalled far from equilibrium: settle with the real material first
-                settle = ImplicitEuler(self.model, self.settling + dynamic[len(self.dynamic):], max_newton=20)
+                settle = BackwardEuler(self.model, self.settling + dynamic[len(self.dynamic):], max_newton=20)
                 try:
-                    state = simulate(settle, state, state.t + SETTLE_TIME, dt, constraints=cons,
-                                     collision=collision)
+                    state = simulate(Simulation(settle, state, control, collision), state.t + SETTLE_TIME, dt)
                 except SolverDivergence:
                     break  # the relaxed state is measured
             try:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -64,18 +64,58 @@ class ClothModel:
         v = np.zeros_like(x) if velocities is None else np.array(velocities, dtype=float)
         return State(x, v, 0.0)
 
+    def merge_vertices(self, survivor: np.ndarray, x: np.ndarray, v: np.ndarray
+                       ) -> tuple[ClothModel, np.ndarray, np.ndarray]:
+        """Merge vertices that share a `survivor` index (n,) into one particle each (seams).
+
+        Mass and momentum are conserved (the survivor sits at the mass-weighted mean); triangles
+        keep their own rest shapes, so edges and hinges across the seam come from the rebuilt
+        topology; a merged particle keeps the piece and uv of its lowest-numbered vertex."""
+        n = self.n_vertices
+        keep = np.full(survivor.max() + 1, n, dtype=np.int64)
+        np.minimum.at(keep, survivor, np.arange(n))
+        m = len(keep)
+        mass = np.bincount(survivor, weights=self.mass, minlength=m)
+        px = np.zeros((m, 3))
+        pv = np.zeros((m, 3))
+        np.add.at(px, survivor, self.mass[:, None] * x)
+        np.add.at(pv, survivor, self.mass[:, None] * v)
+        tris = survivor[self.triangles]
+        good = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+        tris = tris[good]
+        edges, edge_tris, hinges, hinge_tris = mesh_topology(tris, allow_nonmanifold=True)
+        fixed = np.zeros(m, dtype=bool)
+        np.logical_or.at(fixed, survivor, self.fixed)
+        model = replace(self, triangles=tris, rest_tri_uv=self.rest_tri_uv[good],
+                        tri_material=self.tri_material[good], mass=mass, edges=edges,
+                        edge_triangles=edge_tris, hinges=hinges, hinge_triangles=hinge_tris, fixed=fixed,
+                        piece=self.piece[keep], uv=self.uv[keep])
+        return model, px / mass[:, None], pv / mass[:, None]
+
+    def __repr__(self) -> str:
+        return (f"ClothModel({self.n_vertices} vertices, {self.n_triangles} triangles, pieces "
+                f"{', '.join(self.piece_names)}; {', '.join(m.name for m in self.materials)})")
+
 
 @dataclass
 class State:
-    """Time-varying cloth: positions (n, 3) m, velocities (n, 3) m/s, time s."""
+    """Time-varying cloth: positions (n, 3) m, velocities (n, 3) m/s, time s.
+
+    `previous` is the multistep history a solver left for the next step, (x, v, h) at the start
+    of its last sub-step; a state made any other way has none, and BDF2 starts afresh from it.
+    """
 
     x: np.ndarray
     v: np.ndarray
     t: float = 0.0
     info: dict = field(default_factory=dict)
+    previous: tuple[np.ndarray, np.ndarray, float] | None = None
 
     def copy(self) -> State:
-        return State(self.x.copy(), self.v.copy(), self.t, dict(self.info))
+        return State(self.x.copy(), self.v.copy(), self.t, dict(self.info), self.previous)
+
+    def __repr__(self) -> str:
+        return f"State({len(self.x)} vertices, t={self.t:.6g} s)"
 
 
 def mesh_topology(

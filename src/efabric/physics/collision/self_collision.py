@@ -91,6 +91,11 @@ class SelfCollider:
         self.stats["pairs"] = len(self._frozen[0])
         self.stats["edge_pairs"] = int(np.sum(self._frozen[1][:, 0] < 1.0))  # vertex weights are 1
 
+    def resolve_motion(self, x_start: np.ndarray, x_end: np.ndarray) -> np.ndarray:
+        """Positions of the motion x_start -> x_end (a merge, a placement) checked as one step of
+        unit length, so that it pushes cloth aside instead of through it."""
+        return self.end_step(x_start, x_end, x_end - x_start, 1.0)[0]
+
     def end_step(self, x_start: np.ndarray, x_end: np.ndarray, v_end: np.ndarray,
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Impulses on approaching close pairs, then CCD rounds until no vertex crosses a triangle.

@@ -1,19 +1,9 @@
-"""Backward Euler or BDF2 with Newton iterations on the velocity change (Baraff & Witkin 1998).
-
-Unknown dv = v1 - v0 over a step h. Both schemes share one residual,
-R(dv) = M (v1 - vb) - b f(xb + b v1, v1), with xb = x0, vb = v0, b = h for backward Euler and,
-for BDF2 with step ratio w = h / h_prev (Hairer & Wanner II, III.5 variable-step form),
-xb = c0 x0 - c1 x_prev, vb = c0 v0 - c1 v_prev, b = h (1 + w) / (1 + 2 w),
-c0 = (1 + w)^2 / (1 + 2 w), c1 = w^2 / (1 + 2 w); in the directions a constraint holds, xb is
-shifted so that those move by backward Euler (x1 = x0 + h v1, what constraints are set up for).
-Each Newton step solves the filtered system (S A S + I - S) d = -S R with
-A = M - b df/dv - b^2 df/dx, S the per-vertex constraint projections and (I - S) dv the
-prescribed velocity changes.
-"""
+"""Implicit steps by Newton iterations on the velocity change (Baraff & Witkin 1998): backward
+Euler and variable-step BDF2 (Hairer & Wanner II, III.5); docs/physics.md gives the residual."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse.linalg as spla
@@ -23,46 +13,27 @@ from efabric.physics.collision.base import CollisionHandler
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceTerm, sum_forces
 from efabric.physics.model import ClothModel, State
+from efabric.physics.solvers.base import Control, Solver
 from efabric.physics.solvers.linear import BlockSystem, DirectSolver, SingularSystem, filtered_system
 
-
-def default_constraints(model: ClothModel) -> VertexConstraints:
-    """Free vertices except model.fixed, which keep their velocity."""
-    c = VertexConstraints.free(model.n_vertices)
-    c.fix(np.flatnonzero(model.fixed))
-    return c
-
-
-SCHEMES = ("euler", "bdf2")
 MAX_BDF2_RATIO = 2.0  # variable-step BDF2 is zero-stable below 1 + sqrt(2); larger jumps restart
 
 
-class ImplicitEuler:
-    """Backward Euler (scheme="euler") or BDF2 (scheme="bdf2") stepper for a ClothModel.
+class ImplicitSolver(Solver):
+    """Newton on the velocity change of an implicit step; the scheme (BackwardEuler, BDF2) sets
+    the step's base point. A step Newton cannot solve is halved, at most max_halvings times.
 
-    BDF2 is second order and L-stable, far less dissipative at large steps; its first step, a step
-    that does not continue the previous one (another state, or h more than twice the last) and the
-    halves of a failed step start from backward Euler or the halves' own history.
-
-    newton_tol: stop when the mass-weighted RMS of the velocity residual M^-1 S R is below it
-    (m/s). max_newton: Newton iterations before the step is halved (at most max_halvings times,
-    then SolverDivergence). linear_solver: "direct" (supernodal Cholesky for a symmetric positive
-    definite system, its symbolic analysis kept while the sparsity pattern stays; SuperLU for any
-    other: `linear`) or "cg" (block-Jacobi preconditioned CG; needs a positive-definite system,
-    i.e. projected/PSD force Jacobians).
-    The direct factorisation is kept across iterations and steps of the same dt and constraints
-    (a chord Newton method) and refreshed, with a new Jacobian, whenever an iteration leaves more
-    than `refresh` times the squared residual or its line search fails (info["factorizations"]).
-    strict=False accepts a step whose merit fell but did not reach newton_tol in max_newton
-    iterations (an inexact Newton step, counted in info["unconverged"]) instead of halving it.
-    merit: what the line search decreases: "residual" (||S R||^2 in the inverse-mass norm, any
-    forces) or "energy" (the step's incremental potential 1/2 |v1 - vb|_M^2 + U, Armijo rule;
-    only for conservative forces that report their energy: it converges far more steadily on
-    buckling membranes, whose projected Jacobian is not the exact one).
-    `lagged` terms enter the residual (the step stays implicit) but not the Newton matrix:
-    for weak, wide-stencil terms such as the bending of a light fabric, whose Jacobian would
-    triple the factorisation's fill.
+    newton_tol: mass-weighted RMS of the velocity residual M^-1 S R at which Newton stops, m/s.
+    linear_solver: "direct" (Cholesky where positive definite, SuperLU otherwise; the factorisation
+    is reused across iterations and steps of one dt and constraint set, and refreshed when an
+    iteration leaves more than `refresh` times the squared residual) or "cg" (block-Jacobi CG).
+    strict=False accepts a step whose merit fell without reaching newton_tol (info["unconverged"]).
+    merit: what the line search decreases, "residual" (any forces) or "energy" (conservative
+    forces that report their energy; steadier on buckling membranes).
+    `lagged` terms enter the residual but not the Newton matrix (weak, wide-stencil terms).
     """
+
+    jacobian = "definite"
 
     def __init__(
         self,
@@ -77,19 +48,14 @@ class ImplicitEuler:
         strict: bool = True,
         lagged: Sequence[ForceTerm] = (),
         refresh: float = 0.25,
-        scheme: str = "euler",
         merit: str = "residual",
     ):
         if linear_solver not in ("direct", "cg"):
             raise ValueError(f"unknown linear solver {linear_solver!r}")
-        if scheme not in SCHEMES:
-            raise ValueError(f"unknown scheme {scheme!r} (expected one of {', '.join(SCHEMES)})")
         if merit not in ("residual", "energy"):
             raise ValueError(f"unknown merit {merit!r}")
-        self.scheme = scheme
+        super().__init__(model, forces)
         self.merit = merit
-        self.model = model
-        self.forces = list(forces)
         self.lagged = list(lagged)
         self.refresh = refresh
         self.newton_tol = newton_tol
@@ -104,53 +70,34 @@ class ImplicitEuler:
         self.factorizations = 0
         self._cache = None  # (b, projections, solve) of the last direct factorisation
         self._direct = DirectSolver()
-        self._history = None  # (x_end, v_end, x_start, v_start, h) of the last step, for BDF2
 
-    def step(
-        self,
-        state: State,
-        dt: float,
-        constraints: VertexConstraints | None = None,
-        collision: CollisionHandler | None = None,
-    ) -> State:
-        """Advance `state` by dt; info["newton"] holds the Newton iterations, info["substeps"] the
-        number of (halved) sub-steps."""
-        cons = default_constraints(self.model) if constraints is None else VertexConstraints(
-            constraints.projection.copy(), constraints.prescribed_dv.copy())
-        if collision is not None:
-            collision.begin_step(state.x, state.v, dt, cons)
+    keeps_history = False  # whether state_out carries the step's start for a multistep scheme
+
+    def step(self, state_in: State, state_out: State, control: Control | None,
+             contacts: CollisionHandler | None, dt: float) -> None:
+        """Advance by dt; info["newton"] holds the Newton iterations, info["substeps"] the (halved)
+        sub-steps; contacts add their constraints before and correct the motion after the step."""
+        cons = (control or Control()).constraints_for(self.model)
+        if contacts is not None:
+            contacts.begin_step(state_in.x, state_in.v, dt, cons)
         self.steps += 1
-        x, v, iters, subs, prev = self._advance(state.x, state.v, state.t, dt, cons, 0,
-                                                self._previous(state))
-        if collision is not None:
-            x, v = collision.end_step(state.x, x, v, dt)
-        if self.scheme == "bdf2":
-            self._history = (x.copy(), v.copy(), *prev)
-        info = dict(state.info, newton=iters, substeps=subs, step=self.steps,
-                    factorizations=self.factorizations, unconverged=self.unconverged)
-        return State(x, v, state.t + dt, info)
+        x, v, iters, subs, prev = self._advance(state_in.x, state_in.v, state_in.t, dt, cons, 0,
+                                                state_in.previous)
+        if contacts is not None:
+            x, v = contacts.end_step(state_in.x, x, v, dt)
+        state_out.x, state_out.v, state_out.t = x, v, state_in.t + dt
+        state_out.previous = prev if self.keeps_history else None
+        state_out.info = dict(state_in.info, newton=iters, substeps=subs, step=self.steps,
+                              factorizations=self.factorizations, unconverged=self.unconverged)
 
-    def _previous(self, state: State):
-        """(x_prev, v_prev, h_prev) when `state` is where the last step ended, else None."""
-        hist = self._history
-        if hist is None or not (np.array_equal(hist[0], state.x) and np.array_equal(hist[1], state.v)):
-            return None
-        return hist[2:]
+    def _base(self, x0, v0, h, cons, prev):
+        """The step's base point (xb, vb, b) of the residual; prev: (x, v, h) of the last step."""
+        return x0, v0, h
 
     def _advance(self, x0, v0, t0, h, cons, depth, prev):
         """One step, or two half steps (recursively) when Newton fails; also returns the start of
         the last sub-step and its length, the next step's BDF2 history."""
-        if prev is not None and self.scheme == "bdf2" and h <= MAX_BDF2_RATIO * prev[2]:
-            w = h / prev[2]
-            c0, c1 = (1 + w) ** 2 / (1 + 2 * w), w * w / (1 + 2 * w)
-            b = h * (1 + w) / (1 + 2 * w)
-            xb = c0 * x0 - c1 * prev[0]
-            # held directions (fixed, prescribed, contact normals) move by backward Euler,
-            # x1 = x0 + h v1 with their known v1, as the constraints were set up for
-            held = x0 + (h - b) * (v0 + cons.prescribed_dv) - xb
-            base = (xb + held - cons.filter(held), c0 * v0 - c1 * prev[1], b)
-        else:
-            base = (x0, v0, h)
+        base = self._base(x0, v0, h, cons, prev)
         try:
             x, v, iters = self._newton(x0, v0, t0 + h, base, cons)
             return x, v, iters, 1, (x0, v0, h)
@@ -268,6 +215,34 @@ class ImplicitEuler:
         return solve
 
 
+class BackwardEuler(ImplicitSolver):
+    """Backward Euler: first order, L-stable, strongly dissipative at large steps."""
+
+
+class BDF2(ImplicitSolver):
+    """Variable-step BDF2: second order and L-stable, far less dissipative than backward Euler.
+
+    Its history is the state's `previous`; a state without one (the first step, a merge, a step
+    more than MAX_BDF2_RATIO times the last) starts with a backward Euler step."""
+
+    keeps_history = True
+
+    def _base(self, x0, v0, h, cons, prev):
+        if prev is None or h > MAX_BDF2_RATIO * prev[2]:
+            return x0, v0, h
+        w = h / prev[2]
+        c0, c1 = (1 + w) ** 2 / (1 + 2 * w), w * w / (1 + 2 * w)
+        b = h * (1 + w) / (1 + 2 * w)
+        xb = c0 * x0 - c1 * prev[0]
+        # held directions (fixed, prescribed, contact normals) move by backward Euler,
+        # x1 = x0 + h v1 with their known v1, as the constraints were set up for
+        held = x0 + (h - b) * (v0 + cons.prescribed_dv) - xb
+        return xb + held - cons.filter(held), c0 * v0 - c1 * prev[1], b
+
+
+SCHEMES = {"euler": BackwardEuler, "bdf2": BDF2}
+
+
 class _NewtonFailure(Exception):
     pass
 
@@ -275,35 +250,3 @@ class _NewtonFailure(Exception):
 def _merit(res: np.ndarray, mass: np.ndarray) -> float:
     """||S R||^2 in the inverse mass norm."""
     return float(np.sum(res * res / mass))
-
-
-def simulate(
-    solver: ImplicitEuler,
-    state: State,
-    t_end: float,
-    dt: float,
-    *,
-    constraints: VertexConstraints | Callable[[State], VertexConstraints] | None = None,
-    collision: CollisionHandler | None = None,
-    frame_dt: float | None = None,
-    on_frame: Callable[[State], None] | None = None,
-) -> State:
-    """Step from state.t to t_end with steps of at most dt; call on_frame every frame_dt (and at 0).
-
-    `constraints` is fixed, or a function of the state at the start of each step (moving clamps).
-    """
-    frame_dt = dt if frame_dt is None else frame_dt
-    next_frame = state.t
-    newton = 0
-    while True:
-        if on_frame is not None and state.t >= next_frame - 1e-9 * frame_dt:
-            on_frame(state)
-            next_frame += frame_dt
-        if state.t >= t_end - 1e-12 * dt:
-            break
-        h = min(dt, t_end - state.t, max(next_frame - state.t, 1e-12 * dt) if on_frame else dt)
-        cons = constraints(state) if callable(constraints) else constraints
-        state = solver.step(state, h, cons, collision)
-        newton += state.info["newton"]
-    state.info["newton_total"] = newton
-    return state

@@ -1,14 +1,5 @@
-"""Adaptive stiff ODE integration, the analogue of the paper's LSODES (E-Fabric section 3.1).
-
-The first-order system y = (x, v): dx/dt = v, dv/dt = f(x, v, t)/m, integrated by
-scipy.integrate.solve_ivp. BDF gets the analytic sparse Jacobian [[0, I], [K/m, D/m]]
-(K = df/dx, D = df/dv). LSODA (Adams/BDF switching) forms its own dense finite-difference
-Jacobian when it turns stiff (SciPy's LSODA takes no sparsity), so it suits small meshes only.
-Fixed vertices have zero derivatives.
-
-precision -> tolerances: rtol = precision, atol = precision * size, with size the rest
-diameter of the cloth in metres (for positions) and in metres per second (for velocities).
-"""
+"""Adaptive stiff ODE integration (scipy solve_ivp BDF/LSODA), the analogue of the paper's LSODES
+(E-Fabric section 3.1); the first-order system and tolerances are in docs/physics.md."""
 
 from __future__ import annotations
 
@@ -19,8 +10,10 @@ import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
 from efabric.errors import SolverDivergence
+from efabric.physics.collision.base import CollisionHandler
 from efabric.physics.forces.base import ForceTerm, sum_forces
 from efabric.physics.model import ClothModel, State
+from efabric.physics.solvers.base import Control, Solver
 
 
 def integrate_ode(
@@ -92,3 +85,25 @@ def integrate_ode(
     info = dict(state.info, nfev=int(sol.nfev), njev=int(sol.njev), nlu=int(sol.nlu), method=method,
                 precision=precision)
     return State(x.copy(), v.copy(), float(t_end), info)
+
+
+class ODESolver(Solver):
+    """Adaptive stiff integration over each step by integrate_ode (method "BDF" or "LSODA"):
+    the paper's LSODES analogue. Holds the model's fixed vertices; takes no contact handlers."""
+
+    def __init__(self, model: ClothModel, forces: Sequence[ForceTerm], *, method: str = "BDF",
+                 precision: float = 1e-6, max_step: float = np.inf):
+        if method not in ("BDF", "LSODA"):
+            raise ValueError(f"method must be BDF or LSODA, got {method!r}")
+        super().__init__(model, forces)
+        self.method, self.precision, self.max_step = method, precision, max_step
+
+    def step(self, state_in: State, state_out: State, control: Control | None,
+             contacts: CollisionHandler | None, dt: float) -> None:
+        if contacts is not None or (control is not None and control.constraints is not None):
+            raise ValueError("the ODE solvers hold only the model's fixed vertices and take no contacts; "
+                             "use BackwardEuler or BDF2")
+        end = integrate_ode(self.model, self.forces, state_in, state_in.t + dt, method=self.method,
+                            precision=self.precision, max_step=self.max_step)
+        state_out.x, state_out.v, state_out.t, state_out.info = end.x, end.v, end.t, end.info
+        state_out.previous = None

@@ -18,10 +18,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from efabric.errors import SolverDivergence
+from efabric.physics.collision.base import CollisionHandler
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceTerm, sum_forces
 from efabric.physics.forces.loads import ScaledForce
-from efabric.physics.model import ClothModel
+from efabric.physics.model import ClothModel, State
+from efabric.physics.solvers.base import Control, Solver
 from efabric.physics.solvers.linear import DirectSolver, SingularSystem, filtered_system
 
 
@@ -196,3 +198,25 @@ def _newton_update(x, r, k: _Tangent, energy, residual, merit, step, it) -> np.n
             alpha *= 0.5
         mu = 10.0 * max(mu, k.shift_scale)
     raise SolverDivergence(f"no descent step at load step {step}, iteration {it} (|f| = {r2:.3g} N)")
+
+
+class StaticSolver(Solver):
+    """Static equilibrium as a step: state_out is the equilibrium nearest state_in (solve_static),
+    at rest, dt later. info holds iterations, residual (N) and converged."""
+
+    def __init__(self, model: ClothModel, forces: Sequence[ForceTerm], *, loads: Sequence[ForceTerm] = (),
+                 **options):
+        super().__init__(model, forces)
+        self.loads, self.options = list(loads), options
+
+    def step(self, state_in: State, state_out: State, control: Control | None,
+             contacts: CollisionHandler | None, dt: float) -> None:
+        if contacts is not None:
+            raise ValueError("the static solver takes no contact handlers")
+        cons = None if control is None else control.constraints
+        res = solve_static(self.model, self.forces, state_in.x, loads=self.loads, constraints=cons,
+                           **self.options)
+        state_out.x, state_out.v, state_out.t = res.x, np.zeros_like(res.x), state_in.t + dt
+        state_out.previous = None
+        state_out.info = dict(state_in.info, iterations=res.iterations, residual=res.residual,
+                              converged=res.converged)
