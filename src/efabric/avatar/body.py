@@ -41,6 +41,11 @@ class Avatar:
     source: str = ""
     info: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        height = float(np.ptp(self.vertices[:, 2])) if len(self.vertices) else 0.0
+        return (f"Avatar({len(self.vertices)} vertices, {len(self.faces)} faces, {height:.3f} m tall, "
+                f"landmarks {', '.join(self.landmarks)}{'; ' + self.source if self.source else ''})")
+
     @property
     def height(self) -> float:
         return float(np.ptp(self.vertices[:, 2]))

@@ -11,6 +11,7 @@ import numpy as np
 from efabric.garment.assemble import GarmentCloth
 from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_gaps
 from efabric.garment.settings import DressingSettings
+from efabric.io.animation import Animation, Topology
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import (
     count_inside,
@@ -257,6 +258,17 @@ class DressingResult:
     frames: list[np.ndarray]
     checks: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+
+    def topology(self) -> Topology:
+        """The frames' topology: the cloth as assembled, with the survivors of its seam merges."""
+        m = self.model
+        return Topology(triangles=m.triangles, piece=m.piece, uv=m.uv.astype(np.float32),
+                        survivor=self.original_survivor, piece_names=m.piece_names)
+
+    def animation(self) -> Animation:
+        """The frames as an Animation, for write_trj, write_glb and the other exports."""
+        positions = np.array(self.frames, dtype=np.float32).reshape(len(self.frames), -1, 3)
+        return Animation(self.topology(), np.asarray(self.frame_times, dtype=float), positions)
 
     def __repr__(self) -> str:
         return (f"DressingResult({self.model.n_vertices} vertices, {len(self.frames)} frames to "

@@ -38,6 +38,11 @@ class PreparedGarment:
     meshes: dict[str, PieceMesh]
     materials: dict[str, Material] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        nodes = sum(len(m.vertices) for m in self.meshes.values())
+        return (f"PreparedGarment({len(self.meshes)} meshed pieces, {nodes} nodes, {len(self.seams)} seams, "
+                f"{len(self.materials)} piece materials)")
+
 
 def scene_materials(scene: Scene, garment: PreparedGarment, base: Path | None = None) -> dict[str, Material]:
     """Each piece's material: the scene's [materials.pieces] entry, else the piece's own (project
@@ -86,6 +91,19 @@ def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
     return None
 
 
+def garment_cloth(
+    garment: PreparedGarment, avatar, materials: Material | dict[str, Material],
+    placements: dict[str, Placement] | None = None, fixed: list[tuple[str, int]] = (),
+) -> GarmentCloth:
+    """The garment's pieces placed around `avatar` (default_placements unless given) and assembled
+    into one cloth, in one material or one per piece; `fixed` (piece, vertex) pairs are held."""
+    placements = placements or default_placements(garment, avatar)
+    positions = place_garment(garment.meshes, placements, avatar)
+    if isinstance(materials, Material):
+        materials = {n: materials for n in garment.meshes}
+    return assemble_garment(garment.meshes, garment.seams, materials, positions, list(fixed))
+
+
 class _TrajectoryFrames(Observer):
     """Writes each frame of a dressing simulation to a .trj as it is made (positions as float32)."""
 
@@ -112,11 +130,8 @@ def run_dressing(
     and renamed at the end, so a failed or interrupted run leaves earlier results as they were and
     keeps what it simulated as out/<label>.partial.trj."""
     wall0 = time.perf_counter()
-    placements = placements or default_placements(garment, avatar)
-    positions = place_garment(garment.meshes, placements, avatar)
-    materials = scene_materials(scene, garment, base)
     fixed = [(p, int(i)) for p, _, i in (f.rpartition(":") for f in scene.fixed)]
-    cloth: GarmentCloth = assemble_garment(garment.meshes, garment.seams, materials, positions, fixed)
+    cloth = garment_cloth(garment, avatar, scene_materials(scene, garment, base), placements, fixed)
     sim = DressingSimulation(cloth, avatar.vertices, avatar.faces, scene.dressing)
     model = cloth.model
     topology = Topology(

@@ -55,6 +55,9 @@ class Fabric:
     assumed: tuple[str, ...] = ()
     curves: dict[str, PiecewiseLinearCurve] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        return f"Fabric({self.name!r}, {self.category or 'uncategorised'}: {self.description})"
+
     def bending_length(self, direction: str = "warp") -> float:
         """c = (B / (rho g))^(1/3), m."""
         return cv.bending_length(self.values[f"bending_{direction}"], self.values["areal_density"])

@@ -35,6 +35,9 @@ class PieceMesh:
     grain: tuple[float, float]
     belt: np.ndarray
 
+    def __repr__(self) -> str:
+        return f"PieceMesh({self.name!r}, {len(self.vertices)} nodes, {len(self.triangles)} triangles)"
+
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
         """Boundary segments (s, 2) node pairs around outline then holes, and their markers:
         1 outline, 2 hole, 3 an outline edge between two belt/sleeve points."""

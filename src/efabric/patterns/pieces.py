@@ -47,6 +47,9 @@ class Piece:
     annotation: str = ""
     belt_points: tuple[int, ...] = ()
 
+    def __repr__(self) -> str:
+        return f"Piece({self.name!r}, {len(self.outline)} outline points, {len(self.holes)} holes)"
+
     def __post_init__(self) -> None:
         outline = np.asarray(self.outline, dtype=float)
         if outline.ndim != 2 or outline.shape[1] != 2 or len(outline) < 3:
@@ -88,6 +91,10 @@ class Pattern:
     pieces: list[Piece] = field(default_factory=list)
     source: str = ""
     units: str = "m"
+
+    def __repr__(self) -> str:
+        names = ", ".join(p.name for p in self.pieces)
+        return f"Pattern({len(self.pieces)} pieces: {names}{'; ' + self.source if self.source else ''})"
 
     def names(self) -> list[str]:
         return [p.name for p in self.pieces]

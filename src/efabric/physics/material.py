@@ -96,6 +96,12 @@ class Material:
     moment_bias: PiecewiseLinearCurve | None = None
     source: str = ""
 
+    def __repr__(self) -> str:
+        b = "/".join(f"{1e6 * v:.3g}" for v in (self.bending_warp, self.bending_weft, self.bending_bias))
+        return (f"Material({self.name!r}, {1e3 * self.areal_density:.0f} g/m^2, stretch "
+                f"{self.stretch_warp:.4g}/{self.stretch_weft:.4g} N/m, shear {self.shear:.4g} N/m, "
+                f"bending {b} uN m)")
+
     def __post_init__(self) -> None:
         positive = {
             "areal_density": self.areal_density,
