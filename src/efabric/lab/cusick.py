@@ -1,25 +1,6 @@
-"""Cusick drape test (BS 5058 / ISO 9073-9): a 30 cm disc of fabric on an 18 cm support disc.
-
-The specimen is the ring outside the support disc: its inner circle is held and clamped (the
-bending clamp holds its mid-edge normals horizontal, so all of the bending happens outside the
-disc; letting triangles on the disc share the clamp's hinges made the drape coefficient first
-order in the edge mesh size). Given a small vertical perturbation (to break the axial symmetry),
-it is relaxed under gravity with damped backward Euler on a copy of the material whose stretch
-stiffness is lowered to `relax_stretch` N/m (so that the folds form in few, cheap steps; shear
-and bending are the fabric's) and polished to static equilibrium with the real material.
-DC = (A_s - A_d)/(A_D - A_d) x 100 from the union of the projected triangles and the disc
-(rasterised), nodes = lobes of the projected rim radius r(phi)
-(physics-validation.md section 3.4). During the dynamics the fabric collides with the support
-pedestal (a closed mesh cylinder of the disc's radius whose top lies one contact thickness below
-the specimen, BodyCollider) and with itself (SelfCollider: repulsion force and CCD impulses);
-in the static polish the pedestal is an active set (vertices within its contact band slide on its
-surface, held along its normal; repeated while new vertices reach it) and the self-repulsion acts
-on the pairs found at the relaxed state (where that polish does not converge, it is tried
-without contacts, then after SETTLE_TIME of dynamics with the real material, then from the
-relaxed shape through static solves whose stretch cap grows by STIFFEN_RATIO each). The result records
-how many vertices end up inside the pedestal and how many triangle pairs cross, and falls back to
-the relaxed state where the polish made either worse.
-"""
+"""Cusick drape test (BS 5058 / ISO 9073-9): a 30 cm disc of fabric on an 18 cm support disc;
+drape coefficient and nodes. The protocol (clamped ring, soft relaxation, static polish with
+pedestal and self contact, fallbacks) is in docs/lab.md, "Cusick rig"."""
 
 from __future__ import annotations
 
