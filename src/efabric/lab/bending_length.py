@@ -22,7 +22,14 @@ from scipy.optimize import brentq
 from efabric.errors import SolverDivergence
 from efabric.lab.conversions import STANDARD_GRAVITY
 from efabric.lab.figures import save_figure
-from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, figure_axes, fixed_constraints, lift
+from efabric.lab.rig import (
+    boundary_edges_on,
+    equilibrium,
+    figure_axes,
+    fixed_constraints,
+    lift,
+    specimen_forces,
+)
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.material import Material
 from efabric.physics.model import build_cloth_model
@@ -116,7 +123,7 @@ def _hang(material: Material, p2: np.ndarray, tris: np.ndarray, angle_deg: float
     x0 = lift(p2)
     root = np.flatnonzero(p2[:, 0] < 1e-9 * overhang)
     tip = np.flatnonzero(p2[:, 0] > overhang * (1 - 1e-9))
-    terms = cloth_forces(model, boundary_edges_on(model, root), x0)
+    terms = specimen_forces(model, boundary_edges_on(model, root), x0)
     gx, gy = elastica_shape(load_guess, p2[:, 0] / overhang)
     guess = np.column_stack([gx * overhang, p2[:, 1], -gy * overhang])
     weight = STANDARD_GRAVITY * model.mass.sum()

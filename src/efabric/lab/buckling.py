@@ -20,7 +20,14 @@ from scipy.special import ellipk
 from efabric.errors import ConfigError
 from efabric.lab.fast import end_loads
 from efabric.lab.figures import save_figure
-from efabric.lab.rig import boundary_edges_on, cloth_forces, equilibrium, figure_axes, fixed_constraints, lift
+from efabric.lab.rig import (
+    boundary_edges_on,
+    equilibrium,
+    figure_axes,
+    fixed_constraints,
+    lift,
+    specimen_forces,
+)
 from efabric.lab.shear import CLAMP_LENGTH, MAX_ANGLE_DEG, TENSION, shear_specimen
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.forces.base import sum_forces
@@ -96,7 +103,7 @@ def compression_buckling(material: Material, case: str = "clamped-free", angle_d
     root = np.flatnonzero(p2[:, 0] < 1e-12)
     tip = np.flatnonzero(p2[:, 0] > length * (1 - 1e-12))
     clamped = root if case == "clamped-free" else np.concatenate([root, tip])
-    terms = cloth_forces(model, boundary_edges_on(model, clamped), x0)
+    terms = specimen_forces(model, boundary_edges_on(model, clamped), x0)
     push = np.zeros((len(tip), 3))
     push[:, 0] = -end_loads(p2, tip, 1.0)  # nodal forces per N/m of line load
     b = float(material.bending_rigidity(a))
@@ -169,7 +176,7 @@ def shear_buckling(material: Material, angle_deg: float = 0.0, *, nx: int = 32, 
     """
     spec = shear_specimen(material, angle_deg, nx, ny)
     model = spec.model
-    terms = cloth_forces(model)
+    terms = specimen_forces(model)
     free_z = np.setdiff1d(np.arange(model.n_vertices), np.concatenate([spec.lower, spec.upper]))
     angles = np.linspace(0.0, MAX_ANGLE_DEG, steps + 1)
     x = spec.flat()

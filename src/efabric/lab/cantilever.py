@@ -16,7 +16,7 @@ import numpy as np
 
 from efabric.lab.elastica import elastica_curve, tip_loaded_elastica
 from efabric.lab.figures import save_figure
-from efabric.lab.rig import cloth_forces
+from efabric.lab.rig import specimen_forces
 from efabric.physics.forces.base import ForceResult, ForceTerm
 from efabric.physics.forces.loads import PointLoads
 from efabric.physics.grid import rectangle_mesh
@@ -58,7 +58,7 @@ def clamped_strip(elements: int, material: Material = EISCHEN) -> Strip:
     model = build_cloth_model(verts, tris, material, fixed=fixed)
     x0 = np.column_stack([verts, np.zeros(len(verts))])
     tip = np.array([2 * elements, 2 * elements + 1])
-    return Strip(model, x0, cloth_forces(model, np.array([[0, 1]]), x0), tip, tip - 2, width)
+    return Strip(model, x0, specimen_forces(model, np.array([[0, 1]]), x0), tip, tip - 2, width)
 
 
 @dataclass

@@ -7,19 +7,20 @@ import numpy as np
 from efabric.errors import SolverDivergence
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceTerm, sum_forces
-from efabric.physics.forces.bending import BendingForce, mirror_points
-from efabric.physics.forces.membrane import MembraneForce
+from efabric.physics.forces.bending import mirror_points
+from efabric.physics.forces.cloth import cloth_forces
 from efabric.physics.model import ClothModel
-from efabric.physics.solvers.static import solve_static
+from efabric.physics.solvers.static import StaticSolver, solve_static
 
 
-def cloth_forces(model: ClothModel, clamped_edges: np.ndarray | None = None,
-                 x_clamp: np.ndarray | None = None) -> list[ForceTerm]:
-    """Membrane and bending of a specimen; clamped_edges are held in their plane in x_clamp."""
-    if clamped_edges is None or len(clamped_edges) == 0:
-        return [MembraneForce(model), BendingForce(model)]
-    ghosts = mirror_points(model, clamped_edges, x_clamp)
-    return [MembraneForce(model), BendingForce(model, clamped_edges=clamped_edges, clamp_points=ghosts)]
+def specimen_forces(model: ClothModel, clamped_edges: np.ndarray | None = None,
+                    x_clamp: np.ndarray | None = None) -> list[ForceTerm]:
+    """Membrane and bending of a specimen for static equilibrium (cloth_forces with the static
+    solver's exact Jacobians); clamped_edges are held in their plane in x_clamp."""
+    clamp = None
+    if clamped_edges is not None and len(clamped_edges):
+        clamp = {"clamped_edges": clamped_edges, "clamp_points": mirror_points(model, clamped_edges, x_clamp)}
+    return cloth_forces(model, StaticSolver.jacobian, gravity=None, damping=0.0, clamp=clamp)
 
 
 def fixed_constraints(n: int, vertices: np.ndarray, axes: tuple[int, ...] = (0, 1, 2)) -> VertexConstraints:

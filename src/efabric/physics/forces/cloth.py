@@ -21,7 +21,7 @@ def cloth_forces(
     clamp: dict | None = None,
 ) -> list[ForceTerm]:
     """Membrane, bending, gravity (a ScaledForce, first after the two: phases switch it), mass
-    damping (`damping` 1/s; None: the materials' own) and wind where it blows (m/s).
+    damping (`damping` 1/s; None: the materials' own; 0: none) and wind where it blows (m/s).
 
     jacobian: a solver's `jacobian`, "definite" (projected membrane, Gauss-Newton bending: positive
     semi-definite stiffness for implicit steps) or "exact"; clamp: BendingForce's clamp keywords."""
@@ -32,7 +32,8 @@ def cloth_forces(
                                BendingForce(model, psd=definite, **(clamp or {}))]
     if gravity is not None:
         forces.append(ScaledForce(Gravity(model, gravity)))
-    forces.append(MassDamping(model, damping))
+    if damping != 0.0:
+        forces.append(MassDamping(model, damping))
     if np.any(np.asarray(wind, dtype=float) != 0.0):
         forces.append(Wind(model, wind, wind_drag))
     return forces
