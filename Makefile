@@ -1,6 +1,9 @@
 # Two set-up commands: `make demo` and `make test`. Both create .venv on a fresh machine.
 PYTHON ?= python3
-VENV := .venv
+# `make install VENV=/tmp/v/venv NPM=none` builds another environment, without the glTF validator
+# (tests/cli/test_cli_fresh_venv.py)
+VENV ?= .venv
+NPM ?= npm
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
@@ -10,7 +13,7 @@ $(STAMP): pyproject.toml package-lock.json
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
-	if command -v npm >/dev/null; then npm ci --no-audit --no-fund --silent; fi  # glTF validator for tests
+	if command -v $(NPM) >/dev/null; then $(NPM) ci --no-audit --no-fund --silent; fi  # glTF validator for tests
 	touch $(STAMP)
 
 install: $(STAMP)

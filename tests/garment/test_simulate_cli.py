@@ -5,7 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-EFABRIC = [sys.executable, "-c", "from efabric.cli import main; main()"]
+EFABRIC = [sys.executable, "-m", "efabric"]
 
 
 def test_simulate_writes_trajectory_picture_and_summary(tmp_path):

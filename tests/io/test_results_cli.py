@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from efabric.cli import main
+from efabric.cli.main import main
 from efabric.io.animation import max_vertex_error
 from efabric.io.trj import read_trj, write_trj
 
@@ -81,7 +81,7 @@ def test_bad_inputs_are_one_line_errors(monkeypatch, capsys, tmp_path, trj_file)
     assert code == 2 and "cut.trj" in err and "truncated" in err
     code, _, err = run(monkeypatch, capsys, "export", str(trj_file), "--format", "fbx", "-o",
                        str(tmp_path / "x.fbx"))
-    assert code == 2 and "unknown export format" in err
+    assert code == 2 and "--format" in err and "is not one of" in err and err.count("\n") == 1
     code, _, err = run(monkeypatch, capsys, "export", str(trj_file), "--format", "glb", "--frame", "999",
                        "-o", str(tmp_path / "x.glb"))
     assert code == 2 and "--frame" in err

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.lab.bending_length import bending_length_test, elastica_load_for_chord, heavy_elastica
 from efabric.lab.conversions import STANDARD_GRAVITY
 from efabric.lab.library import resolve_fabric

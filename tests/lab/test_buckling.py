@@ -8,7 +8,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.errors import ConfigError
 from efabric.lab.buckling import compression_buckling, elastica_load_ratio, euler_load, shear_buckling
 from efabric.lab.library import resolve_fabric

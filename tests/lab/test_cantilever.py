@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.lab.cantilever import pure_bending, tip_loaded_cantilever
 
 
@@ -48,7 +48,7 @@ def test_cli_json_and_bad_lambda():
                         "reference_dy_over_L"}
     assert fig["reference_dy_over_L"] == pytest.approx(0.49346, abs=1e-5)
     assert abs(fig["dy_over_L"] / fig["reference_dy_over_L"] - 1) < 0.01
-    bad = subprocess.run([sys.executable, "-c", "from efabric.cli import main; main()", "lab", "cantilever",
+    bad = subprocess.run([sys.executable, "-m", "efabric", "lab", "cantilever",
                           "--lambda", "-1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2
     assert bad.stderr.strip() == "efabric: --lambda: must lie in [0, 20], got -1.0"

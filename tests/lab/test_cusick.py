@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import spearmanr
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.lab.conversions import STANDARD_GRAVITY
 from efabric.lab.cusick import (
     MESH_SIZE,

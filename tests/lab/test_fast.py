@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import brentq
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.lab import conversions as cv
 from efabric.lab.fast import end_loads, extension, fast_test
 from efabric.lab.library import resolve_fabric

@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from efabric.cli import app, main
+from efabric.cli.main import app, main
 from efabric.errors import ConfigError, FormatError
 from efabric.lab import conversions as cv
 from efabric.lab.bending_length import bending_length_test

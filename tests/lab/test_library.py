@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.errors import MaterialError
 from efabric.lab import conversions as cv
 from efabric.lab.library import (

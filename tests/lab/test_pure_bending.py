@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from efabric.cli import app
+from efabric.cli.main import app
 from efabric.errors import ConfigError
 from efabric.lab.library import resolve_fabric
 from efabric.lab.pure_bending import arc, pure_bending_test

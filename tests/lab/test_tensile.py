@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from efabric.cli import main
+from efabric.cli.main import main
 from efabric.lab.tensile import KES_MAX_FORCE, tensile_test
 from efabric.physics.material import Material, PiecewiseLinearCurve
 
@@ -114,7 +114,7 @@ def test_cli_bad_material_and_strain_exit_2(monkeypatch, capsys, tmp_path):
     assert code == 2 and "--max-strain" in err
     missing = str(tmp_path / "no" / "a.png")
     code, _, err = _run_cli(monkeypatch, capsys, "--material", "denim", "--plot", missing)
-    assert code == 2 and "--plot" in err
+    assert code == 2 and "--out" in err
     assert list(tmp_path.iterdir()) == []
 
 

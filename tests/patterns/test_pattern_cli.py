@@ -9,13 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from efabric.cli import main
-from efabric.patterns.cli import parse_range
+from efabric.cli.main import main
 from efabric.patterns.mesh import triangle_angles
 from efabric.patterns.pipeline import bundled_garment_files
 from efabric.patterns.project import load_project
 from efabric.patterns.samples import Measurements
-from efabric.patterns.seams import BoundaryRange
+from efabric.patterns.seams import BoundaryRange, parse_range
 
 GARMENTS = bundled_garment_files("skirt")[0].parent
 

@@ -6,23 +6,32 @@ units) or, where a quantity was not measured, beside the value the simulation wa
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from efabric.files import atomic_folder
 from efabric.lab import conversions as cv
 from efabric.lab.library import Fabric
 
+RIG_RUNS = 10  # rig runs of one report (bending length x3, pure bending x2, shear, FAST, buckling x2, Cusick)
+Progress = Callable[[str, int, int], None]  # (rig about to run, runs done, RIG_RUNS)
 
-def _timed(runtimes: dict[str, float], name: str, run: Callable):
-    t0 = time.perf_counter()
-    out = run()
-    runtimes[name] = time.perf_counter() - t0
-    return out
+
+def _timer(runtimes: dict[str, float], progress: Progress | None):
+    """`timed(name, run)`: run(), its wall time in runtimes[name], progress told before each run."""
+
+    def timed(name: str, run: Callable):
+        if progress is not None:
+            progress(name, len(runtimes), RIG_RUNS)
+        t0 = time.perf_counter()
+        out = run()
+        runtimes[name] = time.perf_counter() - t0
+        return out
+
+    return timed
 
 
 def _row(quantity: str, simulated: float, reference: float | None, unit: str, basis: str) -> dict:
@@ -31,9 +40,10 @@ def _row(quantity: str, simulated: float, reference: float | None, unit: str, ba
             "basis": basis, "relative_difference": diff}
 
 
-def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None
+def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None, progress: Progress | None = None
              ) -> tuple[list[dict], dict[str, float], list[str]]:
-    """Run every rig, write their plots into folder; return table rows, runtimes (s) and plot names."""
+    """Run every rig, write their plots into folder; return table rows, runtimes (s) and plot names;
+    `progress(rig, done, total)` is called before each rig runs."""
     from efabric.lab.bending_length import bending_length_test
     from efabric.lab.buckling import compression_buckling, shear_buckling
     from efabric.lab.cusick import cusick_test
@@ -45,9 +55,10 @@ def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None
     fast_m, kes_m = fabric.measured.get("fast", {}), fabric.measured.get("kes", {})
     rows: list[dict] = []
     runtimes: dict[str, float] = {}
+    timed = _timer(runtimes, progress)
     plots: list[str] = []
     for d, angle in (("warp", 0.0), ("weft", 90.0), ("bias", 45.0)):
-        r = _timed(runtimes, f"bending-length {d}", lambda a=angle: bending_length_test(m, a))
+        r = timed(f"bending-length {d}", lambda a=angle: bending_length_test(m, a))
         measured = fast_m.get(f"c_{d}")
         ref = measured if measured is not None else 1e3 * fabric.bending_length(d)
         rows.append(_row(f"FAST-2 / ASTM D1388 c {d}", 1e3 * r.bending_length_m, ref, "mm",
@@ -56,7 +67,7 @@ def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None
             r.plot(str(folder / "bending_length_warp.png"))
             plots.append("bending_length_warp.png")
     for d, angle in (("warp", 0.0), ("weft", 90.0)):
-        r = _timed(runtimes, f"pure-bending {d}", lambda a=angle: pure_bending_test(m, a, steps=5))
+        r = timed(f"pure-bending {d}", lambda a=angle: pure_bending_test(m, a, steps=5))
         measured = kes_m.get(f"B_{d}")
         ref = measured if measured is not None else cv.si_bending_to_kes(fabric.values[f"bending_{d}"])
         rows.append(_row(f"KES-FB2 B {d}", cv.si_bending_to_kes(r.bending_rigidity_N_m), ref, "gf*cm^2/cm",
@@ -64,7 +75,7 @@ def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None
         if d == "warp":
             r.plot(str(folder / "pure_bending_warp.png"))
             plots.append("pure_bending_warp.png")
-    r = _timed(runtimes, "shear", lambda: shear_test(m))
+    r = timed("shear", lambda: shear_test(m))
     measured = kes_m.get("G")
     ref = measured if measured is not None else cv.si_shear_to_kes(m.shear + TENSION)
     rows.append(_row("KES-FB1 G (incl. tension)", r.G_kes_gf_cm_deg, ref, "gf/cm/deg",
@@ -75,21 +86,21 @@ def run_rigs(fabric: Fabric, folder: Path, cusick_h: float | None = None
                              "measured" if key in kes_m else "-"))
     r.plot(str(folder / "shear.png"))
     plots.append("shear.png")
-    f = _timed(runtimes, "fast", lambda: fast_test(m))
+    f = timed("fast", lambda: fast_test(m))
     for key, sim in (("EB5", f.EB5), ("E100_warp", f.E100_warp), ("E100_weft", f.E100_weft)):
         if key in fast_m:
             rows.append(_row(f"FAST-3 {key}", sim, fast_m[key], "%", "measured"))
     rows.append(_row("FAST-3 G = 123/EB5", f.shear_rigidity_N_m, m.shear, "N/m", "input G12h"))
-    b = _timed(runtimes, "buckling", lambda: compression_buckling(m, "clamped-free"))
+    b = timed("buckling", lambda: compression_buckling(m, "clamped-free"))
     rows.append(_row("buckling P_cr clamped-free", b.critical_load_N_m, b.euler_load_N_m, "N/m", "Euler"))
     b.plot(str(folder / "buckling.png"))
     plots.append("buckling.png")
-    s = _timed(runtimes, "shear-buckling", lambda: shear_buckling(m, nx=16, ny=4, steps=8))
+    s = timed("shear-buckling", lambda: shear_buckling(m, nx=16, ny=4, steps=8))
     if s.onset_angle_deg is not None:
         rows.append(_row("shear wrinkling onset", s.onset_angle_deg, None, "deg", "-"))
     s.plot(str(folder / "shear_buckling.png"))
     plots.append("shear_buckling.png")
-    c = _timed(runtimes, "cusick", lambda: cusick_test(m, h=cusick_h))
+    c = timed("cusick", lambda: cusick_test(m, h=cusick_h))
     rows.append(_row("Cusick drape coefficient", c.drape_coefficient, None, "%", "-"))
     rows.append(_row("Cusick nodes", float(c.nodes), None, "", "-"))
     c.plot(str(folder / "cusick.png"))
@@ -120,18 +131,13 @@ def markdown(fabric: Fabric, rows: list[dict], runtimes: dict[str, float], plots
     return "\n".join(lines)
 
 
-def write_report(fabric: Fabric, out: Path | str, cusick_h: float | None = None) -> dict:
+def write_report(fabric: Fabric, out: Path | str, cusick_h: float | None = None,
+                 progress: Progress | None = None) -> dict:
     """Run the rigs and write out/report.md with its plots; nothing is left half-written."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=".report-", dir=out.parent))
-    try:
-        rows, runtimes, plots = run_rigs(fabric, work, cusick_h)
+    with atomic_folder(out) as work:
+        rows, runtimes, plots = run_rigs(fabric, work, cusick_h, progress)
         (work / "report.md").write_text(markdown(fabric, rows, runtimes, plots))
-        if out.exists():
-            shutil.rmtree(out)
-        work.rename(out)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
-    return {"report": str(out / "report.md"), "rows": rows, "runtimes_s": runtimes}
+    return {"report": str(out / "report.md"), "rows": rows, "runtimes_s": runtimes,
+            "files": [str(out / "report.md"), *(str(out / p) for p in plots)]}

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import logging
-import os
 import re
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -13,6 +11,7 @@ import ezdxf
 import numpy as np
 
 from efabric.errors import PatternError
+from efabric.files import atomic_path
 from efabric.patterns.pieces import Pattern, Piece
 
 MM = 1e3  # file units per metre: the writer always uses `Units: METRIC`
@@ -92,15 +91,8 @@ def _reproducible():
 def _save(doc, path: Path) -> None:
     """Save atomically: a temporary file beside the target, then a rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         doc.saveas(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def write_aama_dxf(pattern: Pattern, path: str | Path, *, style: str | None = None) -> Path:

@@ -53,3 +53,21 @@ def prepare_garment(name: str, **settings: float) -> tuple[Pattern, list[Seam], 
     """`prepare_pattern` on the bundled garment `name` (skirt or dress) and its seam file."""
     dxf, seam_file = bundled_garment_files(name)
     return prepare_pattern(dxf, seam_file, **settings)
+
+
+def read_pattern_file(path: str | Path, units: str | None = None, size: str | None = None
+                      ) -> tuple[Pattern, list[Seam]]:
+    """Pieces and seams of a .dxf (no seams) or GarmentCode .json (stitches become seams)."""
+    path = Path(path)
+    if not path.is_file():
+        raise PatternError("no such file", path=path)
+    suffix = path.suffix.lower()
+    if suffix == ".dxf":
+        from efabric.patterns.dxf import read_dxf
+
+        return read_dxf(path, units=units, size=size), []
+    if suffix == ".json":
+        from efabric.patterns.garmentcode import read_garmentcode
+
+        return read_garmentcode(path)
+    raise PatternError(f"unknown pattern file type {suffix!r}: use .dxf or .json", path=path)

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from efabric.errors import ConfigError, EfabricError, config_error
+from efabric.files import sibling_folder
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern, Piece
 from efabric.patterns.seam_file import SeamFile, read_seam_file, write_seam_file
@@ -293,7 +293,7 @@ def save_project(directory: str | Path, project: GarmentProject) -> ProjectFile:
         elif any(d.iterdir()):
             raise ConfigError(f"folder is not empty and has no {PROJECT_FILE}; not writing into it", path=d)
     d.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}.", dir=d.parent))
+    tmp = sibling_folder(d)
     try:
         config = _write_all(tmp, project)
         if not d.exists():

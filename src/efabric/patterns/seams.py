@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,6 +38,19 @@ class Seam:
     a: BoundaryRange
     b: BoundaryRange
     name: str = ""
+
+
+def parse_range(text: str) -> BoundaryRange:
+    """`PIECE:START-END` (increasing index) or `PIECE:START-END:rev` (decreasing) -> BoundaryRange."""
+    direction = 1
+    body = text
+    if body.endswith(":rev"):
+        direction, body = -1, body[: -len(":rev")]
+    piece, _, span = body.rpartition(":")
+    m = re.fullmatch(r"(\d+)-(\d+)", span)
+    if not piece or m is None:
+        raise PatternError(f"range {text!r} is not PIECE:START-END or PIECE:START-END:rev")
+    return BoundaryRange(piece, int(m.group(1)), int(m.group(2)), direction)
 
 
 def range_points(piece: Piece, r: BoundaryRange) -> np.ndarray:

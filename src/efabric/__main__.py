@@ -1,0 +1,5 @@
+"""`python -m efabric`: the `efabric` command."""
+
+from efabric.cli.main import main
+
+main()

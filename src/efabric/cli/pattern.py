@@ -1,0 +1,254 @@
+"""`efabric pattern`, `efabric seam` and `efabric mesh`: the pattern pipeline on a project folder."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+
+import typer
+
+from efabric.cli.output import JSON_OPT, check_output_file, emit, table
+
+pattern_app = typer.Typer(
+    help="Import cutting patterns into a project folder and edit its pieces.", no_args_is_help=True
+)
+seam_app = typer.Typer(help="Seams and belt/sleeve points of a project folder.", no_args_is_help=True)
+
+DIR_ARG = typer.Argument(..., help="Project folder (garment.toml, per-piece .poly, garment.seam).")
+RANGE_HELP = (
+    "PIECE:START-END walks outline vertices START to END by increasing index (wrapping);"
+    " PIECE:START-END:rev walks by decreasing index."
+)
+
+
+class Units(StrEnum):
+    mm = "mm"
+    cm = "cm"
+    m = "m"
+    inch = "inch"
+    ft = "ft"
+
+
+class MirrorLine(StrEnum):
+    grain = "grain"
+    mirror = "mirror"
+
+
+def _pieces(project, files: list[Path], as_json: bool, **extra) -> None:
+    """Print the project's pieces: a table, or JSON {"pieces": [...], **extra, "files": [...]}."""
+    from efabric.patterns.editing import pieces_summary
+
+    rows = pieces_summary(project.pattern)
+    if as_json:
+        emit({"pieces": rows, **extra}, True, files=files)
+        return
+    table([(r["name"], r["vertices"], r["holes"], f"{r['area_m2']:.4f}", f"{r['perimeter_m']:.3f}",
+            f"{r['grain_deg']:.1f}", r["quantity"]) for r in rows],
+          ("piece", "vertices", "holes", "area m2", "perimeter m", "grain deg", "quantity"),
+          right=("vertices", "holes", "area m2", "perimeter m", "grain deg", "quantity"))
+    emit({}, False, [f"{k}: {v}" for k, v in extra.items()], files=files)
+
+
+@pattern_app.command("import")
+def import_command(
+    file: Path = typer.Argument(..., help="A DXF (AAMA/ASTM or generic) or GarmentCode JSON pattern."),
+    out: Path = typer.Option(..., "-o", "--out", help="Project folder to create (or replace)."),
+    units: Units | None = typer.Option(None, help="DXF units when the file does not say."),
+    size: str | None = typer.Option(None, help="Size to take from a multi-size AAMA/ASTM file "
+                                    "(default: base)."),
+    seams: Path | None = typer.Option(None, help="A .seam file whose indices refer to the imported "
+                                      "outlines."),
+    corner_angle: float = typer.Option(30.0, help="Turning angle (deg) at which an outline side ends."),
+    points_per_side: int | None = typer.Option(None, help="New points between the ends of each side."),
+    spacing: float | None = typer.Option(None, help="Target point spacing along sides, m (default 0.02)."),
+    grading: float = typer.Option(
+        1.5, help="With --spacing: largest spacing growth per segment next to a shorter side (<= 1: even)."
+    ),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Import a pattern, regularise its outlines and write a project folder (all files or none)."""
+    from efabric.patterns.editing import import_project
+
+    project, files = import_project(
+        file, out, units=units.value if units else None, size=size, seams=seams, corner_angle=corner_angle,
+        points_per_side=points_per_side, spacing=spacing, grading=grading)
+    _pieces(project, files, as_json, seams=len(project.seams))
+
+
+@pattern_app.command("copy")
+def copy_command(
+    directory: Path = DIR_ARG,
+    piece: str = typer.Argument(..., help="Piece to copy."),
+    new: str = typer.Argument(..., help="Name of the copy."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Add a copy of a piece with its material (its seams are not copied)."""
+    from efabric.patterns.editing import copy_project_piece, edit_project
+
+    _pieces(*edit_project(directory, lambda p: copy_project_piece(p, piece, new)), as_json)
+
+
+@pattern_app.command("mirror")
+def mirror_command(
+    directory: Path = DIR_ARG,
+    piece: str = typer.Argument(..., help="Piece to mirror."),
+    new: str | None = typer.Option(None, "--as", help="Add the mirror image as a new piece of this name."),
+    about: MirrorLine = typer.Option(MirrorLine.grain, help="Line to mirror about: the grain or mirror "
+                                     "line."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Mirror a piece in place (its seams follow) or into a new piece with --as."""
+    from efabric.patterns.editing import edit_project, mirror_project_piece
+
+    _pieces(*edit_project(directory, lambda p: mirror_project_piece(p, piece, about.value, new)), as_json)
+
+
+@pattern_app.command("delete")
+def delete_command(
+    directory: Path = DIR_ARG,
+    piece: str = typer.Argument(..., help="Piece to delete, with the seams that touch it."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Delete a piece and its seams (pockets, button holes ...)."""
+    from efabric.patterns.editing import delete_project_piece, edit_project
+
+    _pieces(*edit_project(directory, lambda p: delete_project_piece(p, piece)), as_json)
+
+
+@pattern_app.command("rename")
+def rename_command(
+    directory: Path = DIR_ARG,
+    piece: str = typer.Argument(..., help="Current name."),
+    new: str = typer.Argument(..., help="New name."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Rename a piece; its seams, mesh and material follow."""
+    from efabric.patterns.editing import edit_project, rename_project_piece
+
+    _pieces(*edit_project(directory, lambda p: rename_project_piece(p, piece, new)), as_json)
+
+
+@pattern_app.command("plot")
+def plot_command(
+    directory: Path = DIR_ARG,
+    out: Path = typer.Option(..., "-o", "--out", help="PNG file to write."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Draw the project's pieces (meshes where meshed), grain arrows, seams and belt points as a PNG."""
+    from efabric.errors import PatternError
+    from efabric.patterns.plot import save_pattern_png
+    from efabric.patterns.project import load_project
+
+    project = load_project(directory)
+    if out.suffix.lower() != ".png":
+        raise PatternError("the picture is written as PNG: give a .png file", path=out)
+    check_output_file(out)
+    title = f"{directory.name}: {len(project.pattern.pieces)} pieces, {len(project.seams)} seams"
+    save_pattern_png(out, project.pattern, project.meshes, project.seams, title=title)
+    data = {"png": str(out), "pieces": len(project.pattern.pieces), "seams": len(project.seams)}
+    emit(data, as_json, [], files=[out])
+
+
+@seam_app.command("add")
+def seam_add_command(
+    directory: Path = DIR_ARG,
+    a: str = typer.Option(..., "--a", help=RANGE_HELP),
+    b: str = typer.Option(..., "--b", help="The range sewn to --a, vertex k to vertex k; same notation."),
+    name: str = typer.Option("", help="Seam name (default: seam<k>)."),
+    resample: bool = typer.Option(False, help="Insert points so both ranges have the same vertex count."),
+    length_tolerance: float = typer.Option(0.02, help="Relative length difference reported as a warning."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Add a seam between two boundary ranges (errors: missing piece, bad range, overlap, unequal counts)."""
+    from efabric.patterns.editing import add_project_seam, edit_project
+    from efabric.patterns.seams import parse_range, range_length
+
+    found: list = []
+    ra, rb = parse_range(a), parse_range(b)
+    project, files = edit_project(directory, lambda p: found.extend(
+        add_project_seam(p, ra, rb, name, resample=resample, length_tolerance=length_tolerance)))
+    seam = project.seams[-1]
+    pa, pb = project.pattern.piece(seam.a.piece), project.pattern.piece(seam.b.piece)
+    data = {
+        "name": seam.name,
+        "a": [seam.a.piece, seam.a.start, seam.a.end, seam.a.direction],
+        "b": [seam.b.piece, seam.b.start, seam.b.end, seam.b.direction],
+        "vertices": len(seam.a.indices(len(pa.outline))),
+        "length_a_m": range_length(pa, seam.a),
+        "length_b_m": range_length(pb, seam.b),
+        "warnings": [p.message for p in found],
+    }
+    la, lb = data["length_a_m"], data["length_b_m"]
+    lines = [f"{seam.name}: {data['vertices']} vertex pairs, {la:.4f} m / {lb:.4f} m"]
+    emit(data, as_json, lines + [f"warning: {w}" for w in data["warnings"]], files=files)
+
+
+@seam_app.command("belt")
+def seam_belt_command(
+    directory: Path = DIR_ARG,
+    piece: str = typer.Argument(..., help="Piece whose belt/sleeve points to set."),
+    indices: list[int] = typer.Argument(None, help="Outline vertex indices held on the avatar (none "
+                                        "clears)."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Set a piece's belt/sleeve points: outline vertices that stay on the avatar once they touch it."""
+    from efabric.patterns.editing import edit_project, set_project_belt
+
+    project, files = edit_project(directory, lambda p: set_project_belt(p, piece, tuple(indices or ())))
+    points = list(project.pattern.piece(piece).belt_points)
+    emit({"piece": piece, "belt_points": points}, as_json, [f"{piece}: belt points {points}"], files=files)
+
+
+@seam_app.command("check")
+def seam_check_command(
+    directory: Path = DIR_ARG,
+    length_tolerance: float = typer.Option(0.02, help="Largest relative length difference of a seam's "
+                                           "ranges."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Check every seam; exit status 1 when problems are found."""
+    from efabric.patterns.project import load_project
+    from efabric.patterns.seams import check_seams
+
+    project = load_project(directory)
+    problems = check_seams(project.pattern, project.seams, length_tolerance)
+    data = {
+        "seams": len(project.seams),
+        "problems": [{"seam": p.seam, "kind": p.kind, "message": p.message} for p in problems],
+    }
+    lines = [f"{len(project.seams)} seams, {len(problems)} problems"]
+    emit(data, as_json, lines + [f"{p.seam}: {p.kind}: {p.message}" for p in problems])
+    if problems:
+        raise typer.Exit(1)
+
+
+def mesh_command(
+    directory: Path = DIR_ARG,
+    min_angle: float = typer.Option(28.0, help="Smallest triangle angle, deg (Triangle's -q; at most 34)."),
+    edge_length: float | None = typer.Option(None, help="Target edge length, m (default: the import "
+                                             "spacing)."),
+    max_area: float | None = typer.Option(None, help="Largest triangle area, m^2."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Triangulate every piece (boundary vertices kept exactly) and write .1.node/.1.ele/.1.poly."""
+    from efabric.patterns.editing import edit_project, mesh_project
+
+    rows: list[dict] = []
+    _, files = edit_project(directory,
+                            lambda p: rows.extend(mesh_project(p, min_angle, edge_length, max_area)))
+    if as_json:
+        emit({"pieces": rows}, True, files=files)
+        return
+    numbers = ("nodes", "triangles", "min angle deg", "at sharp corners", "others below bound")
+    table([(r["name"], r["nodes"], r["triangles"],
+            "-" if r["min_angle_deg"] is None else f"{r['min_angle_deg']:.2f}", r["sharp_corner_triangles"],
+            r["below_bound_triangles"], "kept" if r["boundary_preserved"] else "CHANGED") for r in rows],
+          ("piece", *numbers, "boundary"), right=numbers)
+    emit({}, False, [], files=files)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `pattern` and `seam` groups and the `mesh` command to the main app."""
+    app.add_typer(pattern_app, name="pattern")
+    app.add_typer(seam_app, name="seam")
+    app.command("mesh")(mesh_command)

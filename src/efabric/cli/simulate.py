@@ -1,0 +1,87 @@
+"""`efabric simulate` and `efabric demo`: dress a garment on an avatar."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+
+import typer
+
+from efabric.cli.output import emit, progress
+
+SUMMARY_KEYS = ("vertices", "triangles", "avatar_triangles", "simulated_seconds", "wall_seconds",
+                "largest_seam_gap_m", "cloth_vertices_inside_body", "intersecting_cloth_triangle_pairs")
+JSON_SUMMARY = typer.Option(False, "--json",
+                            help="Print the summary as JSON (written files under \"files\").")
+
+
+class Garment(StrEnum):
+    skirt = "skirt"
+    dress = "dress"
+
+
+def _simulating(duration: float, label: str):
+    """A progress bar over the simulated seconds."""
+    return progress(label, duration, "{task.completed:.2f}/{task.total:.1f} s")
+
+
+def _report(summary: dict, out: Path, as_json: bool, pattern_png: bool = False) -> None:
+    """The summary (selected figures, or all as JSON) and the files written."""
+    files = ([out / "pattern.png"] if pattern_png else []) + [
+        out / summary.get("trajectory", f"{summary['garment']}.trj"),
+        out / summary.get("picture", f"{summary['garment']}.png"), out / "summary.json"]
+    lines = [f"{k:36s} {summary[k]}" for k in SUMMARY_KEYS if k in summary]
+    emit(summary, as_json, lines, files=files)
+
+
+def demo(
+    out: Path = typer.Option(Path("out"), "-o", "--out", help="Folder for the results."),
+    garment: Garment = typer.Option(Garment.skirt, help="Bundled garment."),
+    duration: float = typer.Option(8.0, help="Simulated seconds (seam joining, then draping)."),
+    garmentcode: Path | None = typer.Option(
+        None, "--garmentcode", help="Dress this GarmentCode specification (JSON) instead, on --body."),
+    body: Path | None = typer.Option(
+        None, "--body", help="Body mesh for --garmentcode: a GarmentCode body (metres, y up)."),
+    lift: float = typer.Option(0.1, help="With --garmentcode: raise every panel by this much, m."),
+    as_json: bool = JSON_SUMMARY,
+) -> None:
+    """Run the main job: bundled garment -> seamed, meshed pieces -> dressed on the default avatar.
+
+    With --garmentcode and --body: a GarmentCode pattern wrapped around a GarmentCode body, in
+    jersey knit (docs/dressing.md, "GarmentCode patterns")."""
+    from efabric.demo import run_demo, run_garmentcode_demo
+    from efabric.errors import ConfigError
+
+    if (garmentcode is None) != (body is None):
+        raise ConfigError("--garmentcode and --body go together",
+                          item="--body" if body is None else "--garmentcode")
+    with _simulating(duration, "demo") as tick:
+        if garmentcode is None:
+            summary = run_demo(garment.value, str(out), duration, progress=tick)
+        else:
+            summary = run_garmentcode_demo(garmentcode, body, str(out), duration, lift=lift, progress=tick)
+    _report(summary, out, as_json, pattern_png=garmentcode is None)
+
+
+def simulate(
+    scene_file: Path = typer.Argument(..., help="Scene configuration TOML (see docs/formats.md)."),
+    out: Path = typer.Option(Path("out"), "-o", "--out", help="Folder for the trajectory, picture, summary."),
+    as_json: bool = JSON_SUMMARY,
+) -> None:
+    """Run a scene: dress its garment on its avatar, write the trajectory and a summary."""
+    from efabric.garment.job import run_dressing, scene_avatar, scene_garment
+    from efabric.garment.scene import load_scene
+
+    scene = load_scene(scene_file)
+    base = scene_file.resolve().parent
+    with _simulating(scene.simulation.duration, f"simulate {scene_file.stem}") as tick:
+        garment = scene_garment(scene, base)
+        avatar = scene_avatar(scene, base)
+        summary = run_dressing(garment, avatar, scene, out, progress=tick, label=scene_file.stem, base=base)
+    _report(summary, out, as_json)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the `simulate` and `demo` commands to the main app."""
+    app.command()(simulate)
+    app.command()(demo)
