@@ -171,3 +171,17 @@ def test_warnings_after_success_are_one_line_each(monkeypatch, capsys):
     code, out, err = in_process(monkeypatch, capsys, "lab", "library", "--json")
     assert code == 0 and json.loads(out)["fabrics"]
     assert err == "efabric: warning: RuntimeWarning: divide by zero encountered in log\n"
+
+
+def test_a_trajectory_without_whole_frames_is_one_line(efabric_cmd, tmp_path):
+    from efabric.io.animation import Topology
+    from efabric.io.trj import TrajectoryWriter
+
+    topo = Topology(np.array([[0, 1, 2]]), np.zeros(3, np.int64), np.zeros((3, 2), np.float32), np.arange(3))
+    with TrajectoryWriter(tmp_path / "empty.trj", topo):
+        pass  # a run stopped before its first frame
+    for args in (["compress", tmp_path / "empty.trj", "-o", tmp_path / "e.wvt"],
+                 ["export", tmp_path / "empty.trj", "--format", "glb", "-o", tmp_path / "e.glb"]):
+        run = efabric_cmd(*args)
+        assert run.returncode == 2 and run.stderr.count("\n") == 1 and "no whole frames" in run.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.trj"]

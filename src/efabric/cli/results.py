@@ -120,7 +120,7 @@ def export(
     with progress(f"export {src.name} to {fmt.value}"):
         anim = read_animation(src)
         if anim.n_frames == 0:
-            raise FormatError("the file holds no frames", path=src)
+            raise FormatError("the file holds no whole frames", path=src)
         try:
             frames = [anim.frame_index(frame)] if frame is not None else list(range(0, anim.n_frames, every))
         except IndexError as err:
