@@ -64,15 +64,23 @@ def import_command(
     grading: float = typer.Option(
         1.5, help="With --spacing: largest spacing growth per segment next to a shorter side (<= 1: even)."
     ),
+    unfold: bool = typer.Option(False, help="Unfold every half piece whose mirror line (or --unfold-line) "
+                                "lies on its outline."),
+    unfold_line: str | None = typer.Option(None, help="With --unfold: unfold about the internal lines of "
+                                           "this name instead of the mirror lines (implies --unfold)."),
     as_json: bool = JSON_OPT,
 ) -> None:
     """Import a pattern, regularise its outlines and write a project folder (all files or none)."""
     from efabric.patterns.editing import import_project
 
+    line = unfold_line or ("mirror" if unfold else None)
     project, files = import_project(
         file, out, units=units.value if units else None, size=size, seams=seams, corner_angle=corner_angle,
-        points_per_side=points_per_side, spacing=spacing, grading=grading)
-    _pieces(project, files, as_json, seams=len(project.seams))
+        points_per_side=points_per_side, spacing=spacing, grading=grading, unfold=line)
+    extra = {}
+    if line is not None:
+        extra["unfolded"] = [op.piece for op in project.config.operations if op.op == "unfold"]
+    _pieces(project, files, as_json, seams=len(project.seams), **extra)
 
 
 @pattern_app.command("copy")
@@ -101,6 +109,25 @@ def mirror_command(
     from efabric.patterns.editing import edit_project, mirror_project_piece
 
     _pieces(*edit_project(directory, lambda p: mirror_project_piece(p, piece, about.value, new)), as_json)
+
+
+@pattern_app.command("unfold")
+def unfold_command(
+    directory: Path = DIR_ARG,
+    pieces: list[str] = typer.Argument(..., help="Half pieces to unfold (seams between pieces unfolded "
+                                       "together get mirror-image twins)."),
+    line: str = typer.Option("mirror", help="Fold line: 'mirror' (the DXF mirror line) or the name of an "
+                             "internal line (read from the project's source file)."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Unfold half pieces about their fold line: outline, notches and internal lines mirrored, seams kept."""
+    from efabric.patterns.editing import edit_project
+    from efabric.patterns.unfold import unfold_project_pieces
+
+    found = []
+    project, files = edit_project(
+        directory, lambda p: found.append(unfold_project_pieces(p, list(pieces), line, directory)))
+    _pieces(project, files, as_json, unfolded=list(found[0].unfolded), twin_seams=found[0].twins)
 
 
 @pattern_app.command("delete")

@@ -1,7 +1,8 @@
 """ASTM D6673 / AAMA DXF (Gerber AccuMark, CLO, ...): one BLOCK per piece and size, numbered layers.
 
 Layers read: 1 boundary (open pieces are chained), 2 turn points (-> corners), 4 and 80-83 notches,
-6 mirror line, 7 grain line, 8 internal lines, 11 cut-outs (-> holes), 13 drill holes.
+6 mirror line, 7 grain line, 8 internal lines (a layer-8 TEXT at a line's end names it), 11 cut-outs
+(-> holes), 13 drill holes.
 Layers 3 (curve points), 5 (grade reference), 14 (sew lines), 15 and 84-87 are not needed and skipped.
 """
 
@@ -33,6 +34,7 @@ from efabric.patterns.validate import check_outline
 
 AAMA_UNITS = {"metric": "mm", "english": "inch"}
 NOTCH_LAYERS = {"4", "80", "81", "82", "83"}
+_GRADE_RULE = re.compile(r"^\s*#\s*\d*\s*$")
 _KEY_VALUE = re.compile(r"^\s*([A-Za-z][A-Za-z _/]*?)\s*:\s*(.*?)\s*$")
 
 
@@ -152,6 +154,28 @@ def _line(curves: list[Curve]) -> np.ndarray | None:
     return None if not curves else curves[0].points[[0, -1]].copy()
 
 
+def _line_names(block, lines: list[Curve], scale: float, tol: float) -> tuple[str, ...]:
+    """Per internal line, the layer-8 TEXT placed at its start (else at its end), or "".
+
+    Gerber AccuMark writes an internal line's label this way (`B`, `NM`, ...); a user's `FOLD` too.
+    Grade-rule numbers (`# 5`) are not names.
+    """
+    labels = [
+        (np.array([e.dxf.insert.x, e.dxf.insert.y]) * scale, " ".join(str(e.dxf.text).split()))
+        for e in block
+        if e.dxftype() == "TEXT" and e.dxf.layer == "8" and not _GRADE_RULE.match(str(e.dxf.text))
+    ]
+    names = []
+    for line in lines:
+        name = ""
+        for end in (line.points[0], line.points[-1]):
+            name = next((t for q, t in labels if t and np.hypot(*(q - end)) <= tol), "")
+            if name:
+                break
+        names.append(name)
+    return tuple(names)
+
+
 def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: float, path) -> Piece:
     """One piece from its block; Quantity/Category/Annotation missing there come from the sample size."""
     label = f"{pb.name} (block {pb.block.name})"
@@ -181,6 +205,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     else:
         grain = tuple(grain_line[1] - grain_line[0])
     texts = {**(sample.texts if sample else {}), **pb.texts}
+    lines = _curves(pb.block, "8", scale, tol, path, label)
     return Piece(
         name=pb.name,
         outline=outline,
@@ -188,7 +213,8 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
         grain=grain,
         notches=_with_points(_points(pb.block, NOTCH_LAYERS, scale), slits),
         drill_holes=_points(pb.block, {"13"}, scale),
-        internal_lines=tuple(_drawn(c) for c in _curves(pb.block, "8", scale, tol, path, label)),
+        internal_lines=tuple(_drawn(c) for c in lines),
+        internal_line_names=_line_names(pb.block, lines, scale, tol),
         mirror_line=_line(_curves(pb.block, "6", scale, tol, path, label)),
         grain_line=grain_line,
         corners=tuple(sorted(corners)),

@@ -20,11 +20,12 @@ CURVE_TYPES = {"LINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE", "LWPOLYLINE", "POLY
 
 @dataclass(frozen=True)
 class Curve:
-    """A flattened DXF curve in metres and the entity it came from (for messages)."""
+    """A flattened DXF curve in metres, the entity it came from (for messages) and its layer."""
 
     points: np.ndarray
     closed: bool
     label: str
+    layer: str = ""
 
 
 def open_dxf(path: str | Path) -> ezdxf.document.Drawing:
@@ -97,7 +98,7 @@ def flatten(entity, scale: float, chord_tolerance: float) -> Curve:
     closed = closed or entity.dxftype() == "CIRCLE" or (len(pts) > 2 and _same(pts[0], pts[-1], 0.0))
     if closed and len(pts) > 1 and _same(pts[0], pts[-1], 0.0):
         pts = pts[:-1]
-    return Curve(pts, closed, label)
+    return Curve(pts, closed, label, str(entity.dxf.get("layer", "")))
 
 
 def _same(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
@@ -114,10 +115,12 @@ def dedupe(points: np.ndarray, tol: float = 0.0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class OpenChain:
-    """Curves joined end to end that do not close, and the error that reports them as a boundary."""
+    """Curves joined end to end that do not close, the error that reports them as a boundary, and
+    the layer of the first curve."""
 
     points: np.ndarray
     error: PatternError
+    layer: str = ""
 
 
 def chain_curves(
@@ -134,7 +137,7 @@ def chain_curves(
     chains: list[OpenChain] = []
     while loose:
         first = loose.pop(0)
-        chain, last_label = [first.points], first.label
+        chain, last_label, layer = [first.points], first.label, first.layer
         while True:
             head, tail = chain[0][0], chain[-1][-1]
             if _same(head, tail, tol) and sum(len(c) for c in chain) - len(chain) + 1 > 3:
@@ -160,7 +163,7 @@ def chain_curves(
                 path=path,
                 item=item or last_label,
             )
-            chains.append(OpenChain(np.concatenate([chain[0]] + [c[1:] for c in chain[1:]]), error))
+            chains.append(OpenChain(np.concatenate([chain[0]] + [c[1:] for c in chain[1:]]), error, layer))
             break
     return loops, chains
 
@@ -239,6 +242,15 @@ def _remove_spikes(points: list, tol: float) -> tuple[np.ndarray, np.ndarray]:
 def counter_clockwise(loop: np.ndarray) -> np.ndarray:
     """The loop, reversed if it runs clockwise."""
     return loop if polygon_area(loop) >= 0 else loop[::-1].copy()
+
+
+def distance_to_loop(point: np.ndarray, loop: np.ndarray) -> float:
+    """Distance from a point to the nearest edge of a closed polygon."""
+    a = np.asarray(loop, dtype=float)
+    ab = np.roll(a, -1, axis=0) - a
+    t = np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(t, 0.0, 1.0)
+    return float(np.hypot(*(a + t[:, None] * ab - point).T).min())
 
 
 def point_in_polygon(point: np.ndarray, poly: np.ndarray) -> bool:

@@ -16,6 +16,7 @@ from efabric.patterns.dxf_common import (
     chain_curves,
     clean_loop,
     counter_clockwise,
+    distance_to_loop,
     flatten,
     point_in_polygon,
     unit_scale,
@@ -80,7 +81,7 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
         )
     loops, chains = chain_curves(curves, chord_tolerance, path)
     groups = nest(loops)
-    marks = host_open_chains(groups, chains)
+    marks = host_open_chains(groups, chains, chord_tolerance)
     names = piece_names(groups, texts(doc.modelspace(), scale), Path(path).stem)
     pattern = Pattern(source=str(path), units=unit)
     for k, ((outline, holes), name) in enumerate(zip(groups, names, strict=True)):
@@ -93,7 +94,8 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
                 name=name,
                 outline=outline,
                 holes=tuple(counter_clockwise(h) for h in holes),
-                internal_lines=tuple(marks[k]),
+                internal_lines=tuple(c.points for c in marks[k]),
+                internal_line_names=tuple("" if c.layer == "0" else c.layer for c in marks[k]),
             )
         )
     return pattern
@@ -131,22 +133,30 @@ def piece_names(groups, labels: list[tuple[np.ndarray, str]], stem: str) -> list
 
 
 def host_open_chains(
-    groups: list[tuple[np.ndarray, list[np.ndarray]]], chains: list[OpenChain]
-) -> list[list]:
-    """Per piece, the open chains lying wholly inside it (drawn marks: grain arrows, darts, labels'
-    underlines); a chain inside no piece is an open boundary and raises its error."""
-    marks: list[list] = [[] for _ in groups]
+    groups: list[tuple[np.ndarray, list[np.ndarray]]], chains: list[OpenChain], tol: float = 0.0
+) -> list[list[OpenChain]]:
+    """Per piece, the open chains lying wholly inside it or on its outline within `tol` (drawn marks:
+    grain arrows, darts, labels' underlines, fold lines); a chain inside no piece is an open boundary
+    and raises its error."""
+
+    def inside(q: np.ndarray, loop: np.ndarray) -> bool:
+        return point_in_polygon(q, loop) or distance_to_loop(q, loop) <= tol
+
+    def in_hole(q: np.ndarray, hole: np.ndarray) -> bool:
+        return point_in_polygon(q, hole) and distance_to_loop(q, hole) > tol
+
+    marks: list[list[OpenChain]] = [[] for _ in groups]
     for chain in chains:
         host = next(
             (
                 k
                 for k, (outline, holes) in enumerate(groups)
-                if all(point_in_polygon(q, outline) for q in chain.points)
-                and not any(point_in_polygon(q, h) for h in holes for q in chain.points)
+                if all(inside(q, outline) for q in chain.points)
+                and not any(in_hole(q, h) for h in holes for q in chain.points)
             ),
             None,
         )
         if host is None:
             raise chain.error
-        marks[host].append(chain.points)
+        marks[host].append(chain)
     return marks

@@ -71,9 +71,13 @@ def import_project(
     points_per_side: int | None = None,
     spacing: float | None = None,
     grading: float = 1.5,
+    unfold: str | None = None,
 ) -> tuple[GarmentProject, list[Path]]:
     """Import a pattern file (and a .seam file whose indices refer to its outlines), regularise its
-    outlines and write the project folder `out` (all files or none); the project and its files."""
+    outlines and write the project folder `out` (all files or none); the project and its files.
+
+    `unfold` ("mirror" or an internal line's name): first unfold every piece that has such a line
+    on its outline (`unfold.unfold_pieces`), recorded in the project's operations."""
     if points_per_side is not None and spacing is not None:
         raise PatternError("give --points-per-side or --spacing, not both")
     if points_per_side is None and spacing is None:
@@ -84,6 +88,11 @@ def import_project(
         found = found + seam_data.seams
         for piece, points in seam_data.belt.items():
             pattern = set_belt_points(pattern, piece, points)
+    report = None
+    if unfold is not None:
+        from efabric.patterns.unfold import unfold_pieces
+
+        pattern, found, report = unfold_pieces(pattern, found, None, unfold)
     pattern, found = regularise_pattern(pattern, found, corner_angle, points_per_side, spacing,
                                         grading or None)
     settings = validated(
@@ -95,6 +104,10 @@ def import_project(
     )
     config = ProjectFile(source=str(file), units=units or "", size=size or "", regularise=settings)
     project = GarmentProject(config, pattern, found)
+    if report is not None:
+        from efabric.patterns.unfold import record_unfolds
+
+        record_unfolds(project, report)
     return project, project_files(out, save_project(out, project))
 
 

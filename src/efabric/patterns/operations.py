@@ -1,4 +1,5 @@
-"""Piece operations on a pattern and its seams: copy, mirror, delete, rename."""
+"""Piece operations on a pattern and its seams: copy, mirror, delete, rename (unfold: `unfold.py`),
+and replaying a project's recorded operations."""
 
 from __future__ import annotations
 
@@ -124,3 +125,34 @@ def rename_piece(pattern: Pattern, seams: list[Seam], name: str, new_name: str) 
         return replace(r, piece=new_name) if r.piece == name else r
 
     return _with_pieces(pattern, pieces), [replace(s, a=fix(s.a), b=fix(s.b)) for s in seams]
+
+
+def replay_operations(pattern: Pattern, seams: list[Seam], operations) -> tuple[Pattern, list[Seam]]:
+    """Apply recorded operations (`project.Operation`s: op, piece, new, about, line, fold) in order,
+    e.g. to a fresh import of a project's source; an unfold uses its recorded fold end points."""
+    from efabric.patterns.unfold import unfold_pieces
+
+    operations = list(operations)
+    k = 0
+    while k < len(operations):
+        op = operations[k]
+        k += 1
+        if op.op == "copy":
+            pattern = copy_piece(pattern, op.piece, op.new)
+        elif op.op == "mirror":
+            pattern, seams = mirror_piece(pattern, seams, op.piece, op.about or "grain", op.new or None)
+        elif op.op == "delete":
+            pattern, seams = delete_piece(pattern, seams, op.piece)
+        elif op.op == "rename":
+            pattern, seams = rename_piece(pattern, seams, op.piece, op.new)
+        elif op.op == "unfold":  # with the pieces unfolded in the same step, recorded next to it
+            group = [op]
+            while k < len(operations) and operations[k].op == "unfold" and operations[k].piece in op.together:
+                group.append(operations[k])
+                k += 1
+            points = {o.piece: np.array(o.fold, dtype=float) for o in group if o.fold is not None}
+            names = [o.piece for o in group]
+            pattern, seams, _ = unfold_pieces(pattern, seams, names, op.line or "mirror", points)
+        else:
+            raise PatternError(f"unknown operation {op.op!r}", item=op.piece)
+    return pattern, seams

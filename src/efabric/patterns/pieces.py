@@ -29,6 +29,7 @@ class Piece:
     `outline` is a closed polygon (last point not repeated), counter-clockwise.
     `grain` is the warp direction as a unit 2D vector; `corners` are indices of outline
     vertices that must stay vertices (turn points, notches, seam ends).
+    `internal_line_names[k]` names `internal_lines[k]` (a DXF label or layer; "" or missing: unnamed).
     """
 
     name: str
@@ -46,6 +47,7 @@ class Piece:
     category: str = ""
     annotation: str = ""
     belt_points: tuple[int, ...] = ()
+    internal_line_names: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
         return f"Piece({self.name!r}, {len(self.outline)} outline points, {len(self.holes)} holes)"

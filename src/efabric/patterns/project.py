@@ -80,12 +80,21 @@ class PieceEntry(_Model):
 
 
 class Operation(_Model):
-    """One applied piece operation, recorded in order: the pieces list is its result."""
+    """One applied piece operation, recorded in order: the pieces list is its result.
 
-    op: Literal["copy", "mirror", "delete", "rename"]
+    An unfold records the line it folded about (`line`: "mirror" or an internal line's name), that
+    fold's two end points in the piece's frame (`fold`: the project does not keep internal lines)
+    and the other pieces unfolded in the same step (`together`: seams between them got mirror-image
+    twins), which is enough to replay it (`operations.replay_operations`).
+    """
+
+    op: Literal["copy", "mirror", "delete", "rename", "unfold"]
     piece: str
     new: str = ""
     about: Literal["", "grain", "mirror"] = ""
+    line: str = ""
+    fold: list[tuple[float, float]] | None = Field(default=None, min_length=2, max_length=2)
+    together: list[str] = []
 
 
 class ProjectFile(_Model):
