@@ -10,6 +10,7 @@ import trimesh
 from efabric.lab.library import resolve_material
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import count_inside
+from efabric.physics.constraints import VertexConstraints
 from efabric.physics.grid import rectangle_mesh
 from efabric.physics.model import build_cloth_model
 
@@ -86,3 +87,21 @@ def test_fast_sphere_does_not_tunnel_through_a_sheet():
     # carried up on the pole, not left behind (tunnelling would leave it 0.2 m below); it slides a
     # few mm on the coarse pole (friction 0.3), so the band is 5 mm
     assert abs(state.x[:, 2].max() - (top + THICK)) < 5e-3
+
+
+
+@pytest.mark.parametrize(("normal_speed", "held"),
+                         [(-1e-3, True), (-1e-15, True), (0.0, True), (1e-15, True), (1e-3, False)])
+def test_resting_contact_on_a_moving_body_is_held_whatever_the_round_off(normal_speed, held):
+    # the response leaves a stopped contact at zero normal speed but for round-off, whose sign
+    # changed with the linear solver's build (cvxopt 1.3.3 wheels) and decided whether the fast
+    # sphere above carried the sheet or Newton diverged: only a clearly separating vertex goes free
+    s = trimesh.creation.icosphere(subdivisions=2, radius=0.08)
+    col = BodyCollider(s.vertices, s.faces, thickness=THICK, friction=0.3, gravity=(0.0, 0.0, 0.0))
+    col.move_to(np.array(s.vertices) + [0.0, 0.0, 1.5 * DT])
+    k = int(np.argmax(col._normals[0][:, 2]))
+    n = col._normals[0][k]
+    x = s.vertices[s.faces[k]].mean(axis=0, keepdims=True) + THICK * n
+    cons = VertexConstraints.free(1)
+    col.begin_step(x, np.array([[0.0, 0.0, 1.5]]) + normal_speed * n, DT, cons)
+    assert np.allclose(cons.projection[0], np.eye(3) - np.outer(n, n)) == held

@@ -13,6 +13,7 @@ from efabric.physics.collision.spatial_hash import SpatialHash, triangle_boxes
 from efabric.physics.constraints import VertexConstraints
 
 CONTACT_BAND = 1.5  # contacts are kept up to this many thicknesses (hysteresis against chatter)
+RESTING = 1e-9  # normal relative speed, as a fraction of the speeds, that is resting contact
 
 
 def tangential_keep_magnitude(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -93,7 +94,11 @@ class BodyCollider:
             vs = self._body_velocity(self.stuck_tri[stuck], self.stuck_bary[stuck], dt)
             constraints.fix(stuck, vs - v[stuck])
         vn = np.einsum("ij,ij->i", v - vb, normal)
-        pressing = (vn < 0.0) | ((vn <= 1e-3) & (normal @ self.gravity < 0.0))
+        # resting: the last step's response removed the approach (or a slide constraint held it),
+        # leaving vn = 0 but for round-off, whose sign comes from the linear solver's last bits;
+        # such a contact is held like an approaching one, not dropped or kept by that sign
+        resting = vn <= RESTING * (np.linalg.norm(v, axis=1) + np.linalg.norm(vb, axis=1))
+        pressing = resting | ((vn <= 1e-3) & (normal @ self.gravity < 0.0))
         slide = np.flatnonzero(contact & active & (self.stuck_tri < 0) & pressing)
         if len(slide):
             constraints.slide(slide, normal[slide])
