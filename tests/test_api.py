@@ -26,8 +26,8 @@ def test_readme_example_dresses_the_skirt_and_writes_a_glb(tmp_path, monkeypatch
     namespace: dict = {}
     exec(compile(code, str(README), "exec"), namespace)
     result = namespace["result"]
-    assert result.checks == {"largest_seam_gap_m": 0.0, "cloth_vertices_inside_body": 0,
-                             "intersecting_cloth_triangle_pairs": 0}
+    assert result.checks["largest_seam_gap_m"] == 0.0 and result.checks["cloth_vertices_inside_body"] == 0
+    assert result.checks["intersecting_cloth_triangle_pairs"] == 0
     assert len(result.frames) == 61 and abs(result.state.t - 2.0) < 1e-9
     assert "DressingResult(448 vertices, 61 frames" in capsys.readouterr().out
     data = (tmp_path / "skirt.glb").read_bytes()

@@ -225,3 +225,49 @@ def test_swept_candidates_equal_brute_force_and_know_when_they_cover():
     beyond = x1.copy()
     beyond[7, 2] = hi[7, 2] + 1e-4
     assert not c.covers(x0, beyond, 0.0)
+
+
+def _brute_crossings(xe, edges, xt, tris, skip_shared):
+    from efabric.physics.collision.geometry import segment_hits_triangle
+
+    return sorted((i, k) for i, e in enumerate(edges) for k, t in enumerate(tris)
+                  if not (skip_shared and set(e) & set(t))
+                  and segment_hits_triangle(xe[e[0]], xe[e[1]], xt[t[0]], xt[t[1]], xt[t[2]]))
+
+
+def test_crossing_counts_see_a_sheet_through_a_box_both_ways():
+    from efabric.physics.collision.checks import crossing_counts, edge_triangle_crossings, mesh_edges
+
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2))
+    bv, bf = np.array(box.vertices), np.array(box.faces)
+    v2, tris = rectangle_mesh(0.5, 0.5, 6, 6)
+    flat = np.column_stack([v2 - 0.25, np.zeros(len(v2))])  # a sheet through the middle of the box
+    counts = crossing_counts(flat, tris, bv, bf)
+    assert counts["cloth_edges_crossing_body"] > 0 and counts["body_edges_crossing_cloth"] > 0
+    # the box's vertical edges pierce the sheet: 4 edges, as a brute-force count says
+    edges = mesh_edges(bf)
+    brute = _brute_crossings(bv, edges, flat, tris, False)
+    assert len(edge_triangle_crossings(bv, edges, flat, tris)) == len(brute) >= 4
+    above = flat + [0.0, 0.0, 0.15]
+    assert set(crossing_counts(above, tris, bv, bf).values()) == {0}
+
+
+def test_self_crossings_count_neighbours_but_not_a_shared_vertex():
+    from efabric.physics.collision.checks import (
+        edge_triangle_crossings,
+        intersecting_triangle_pairs,
+        mesh_edges,
+    )
+
+    # two triangles sharing vertex 0, the second folded through the first: neighbours that cross
+    x = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.5, 0.2, -0.5], [0.2, 0.5, 0.5]], float)
+    tris = np.array([[0, 1, 2], [0, 3, 4]])
+    edges = mesh_edges(tris)
+    found = edge_triangle_crossings(x, edges, x, tris, same_mesh=True)
+    assert len(found) == len(_brute_crossings(x, edges, x, tris, True)) == 1
+    assert len(intersecting_triangle_pairs(x, tris)) == 0  # the older count skips such neighbours
+    flat = x.copy()
+    flat[3:, 2] = 0.0
+    flat[3] = [-0.5, -0.2, 0.0]
+    flat[4] = [-0.2, -0.5, 0.0]
+    assert len(edge_triangle_crossings(flat, edges, flat, tris, same_mesh=True)) == 0

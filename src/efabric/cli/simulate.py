@@ -10,7 +10,9 @@ import typer
 from efabric.cli.output import emit, progress
 
 SUMMARY_KEYS = ("vertices", "triangles", "avatar_triangles", "simulated_seconds", "wall_seconds",
-                "largest_seam_gap_m", "cloth_vertices_inside_body", "intersecting_cloth_triangle_pairs")
+                "largest_seam_gap_m", "cloth_vertices_inside_body", "cloth_edges_crossing_body",
+                "body_edges_crossing_cloth", "cloth_edges_crossing_cloth",
+                "intersecting_cloth_triangle_pairs")
 JSON_SUMMARY = typer.Option(False, "--json",
                             help="Print the summary as JSON (written files under \"files\").")
 

@@ -14,8 +14,8 @@ from efabric.garment.settings import DressingSettings
 from efabric.io.animation import Animation, Topology
 from efabric.physics.collision.body import BodyCollider
 from efabric.physics.collision.checks import (
-    count_inside,
     count_intersecting_triangle_pairs,
+    crossing_counts,
     intersecting_triangle_pairs,
 )
 from efabric.physics.collision.combined import CollisionSet
@@ -276,12 +276,14 @@ class DressingResult:
 
 
 def final_checks(sim: DressingSimulation) -> dict:
-    """What a user looks at after a run: the largest seam gap, cloth vertices inside the body and
-    intersecting cloth triangle pairs."""
+    """What a user looks at after a run: the largest seam gap, cloth vertices inside the body,
+    crossings as edges through triangles both ways and of the cloth with itself (neighbours
+    included; physics.collision.checks.crossing_counts), and intersecting cloth triangle pairs
+    that share no vertex."""
     x = sim.state.x
     return {
         "largest_seam_gap_m": sim.largest_seam_gap(),
-        "cloth_vertices_inside_body": int(count_inside(x, sim.body_vertices, sim.body_faces)),
+        **crossing_counts(x, sim.model.triangles, sim.body_vertices, sim.body_faces),
         "intersecting_cloth_triangle_pairs": int(count_intersecting_triangle_pairs(x, sim.model.triangles)),
     }
 

@@ -119,3 +119,55 @@ def intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> np.ndar
 def count_intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> int:
     """Number of intersecting_triangle_pairs."""
     return len(intersecting_triangle_pairs(x, triangles))
+
+
+@njit(cache=True)
+def _edge_crossings(first, second, xe, edges, xt, tris, skip_shared):
+    """Mask over candidate (edge, triangle) pairs whose segment crosses the triangle; with
+    skip_shared (one mesh), pairs where the edge shares a vertex with the triangle are not tested."""
+    hit = np.zeros(first.shape[0], dtype=np.bool_)
+    for p in range(first.shape[0]):
+        e, t = edges[first[p]], tris[second[p]]
+        if skip_shared and (e[0] == t[0] or e[0] == t[1] or e[0] == t[2] or e[1] == t[0] or e[1] == t[1]
+                            or e[1] == t[2]):
+            continue
+        hit[p] = segment_hits_triangle(xe[e[0]], xe[e[1]], xt[t[0]], xt[t[1]], xt[t[2]])
+    return hit
+
+
+def edge_triangle_crossings(xe: np.ndarray, edges: np.ndarray, xt: np.ndarray, triangles: np.ndarray,
+                            same_mesh: bool = False) -> np.ndarray:
+    """(edge, triangle) index pairs (k, 2) where an edge of one mesh pierces a triangle of another
+    (or, same_mesh, of the same mesh: neighbours count, only a shared vertex is not a crossing)."""
+    xe = np.ascontiguousarray(xe, dtype=float)
+    xt = np.ascontiguousarray(xt, dtype=float)
+    edges = np.ascontiguousarray(edges, dtype=np.int64)
+    tris = np.ascontiguousarray(triangles, dtype=np.int64)
+    if not len(edges) or not len(tris):
+        return np.zeros((0, 2), dtype=np.int64)
+    tlo, thi = triangle_boxes(xt, tris)
+    ends = xe[edges]
+    first, second = SpatialHash(tlo, thi).pairs(ends.min(axis=1), ends.max(axis=1))
+    hit = _edge_crossings(first, second, xe, edges, xt, tris, same_mesh)
+    return np.column_stack([first[hit], second[hit]])
+
+
+def mesh_edges(triangles: np.ndarray) -> np.ndarray:
+    """The unique edges (e, 2) of a triangle mesh, lower index first."""
+    tris = np.asarray(triangles, dtype=np.int64)
+    e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    return np.unique(e, axis=0)
+
+
+def crossing_counts(x: np.ndarray, triangles: np.ndarray, body_vertices: np.ndarray,
+                    body_faces: np.ndarray) -> dict[str, int]:
+    """What a user sees of a dressed state: cloth edges through body triangles, body edges through
+    cloth triangles, cloth edges through cloth triangles (neighbours included), cloth vertices
+    inside the body."""
+    cloth_edges, body_edges = mesh_edges(triangles), mesh_edges(body_faces)
+    return {
+        "cloth_edges_crossing_body": len(edge_triangle_crossings(x, cloth_edges, body_vertices, body_faces)),
+        "body_edges_crossing_cloth": len(edge_triangle_crossings(body_vertices, body_edges, x, triangles)),
+        "cloth_edges_crossing_cloth": len(edge_triangle_crossings(x, cloth_edges, x, triangles, True)),
+        "cloth_vertices_inside_body": count_inside(x, body_vertices, body_faces),
+    }
