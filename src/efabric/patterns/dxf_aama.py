@@ -22,8 +22,10 @@ from efabric.patterns.dxf_common import (
     Curve,
     chain_junctions,
     chain_loops,
+    check_net_area,
     clean_loop,
     counter_clockwise,
+    drop_duplicate_loops,
     flatten,
     snap_indices,
     unit_scale,
@@ -182,7 +184,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     boundary = _curves(pb.block, "1", scale, tol, path, label)
     if not boundary:
         raise PatternError("no boundary on layer 1", path=path, item=label)
-    loops = chain_loops(boundary, tol, path, item=label)
+    loops = drop_duplicate_loops(chain_loops(boundary, tol, path, item=label), tol, path, label)
     groups = nest(loops)
     if len(groups) != 1:
         raise PatternError(
@@ -191,11 +193,13 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     outline, holes = groups[0]
     cut_outs = _curves(pb.block, "11", scale, tol, path, label)
     holes = holes + (chain_loops(cut_outs, tol, path, item=label) if cut_outs else [])
+    holes = drop_duplicate_loops(holes, tol, path, f"{label} cut-outs") if len(holes) > 1 else holes
     outline, slits = clean_loop(outline, tol / 2)
     outline = counter_clockwise(outline)
     check_outline(pb.name, outline, path)
     for h in holes:
         check_outline(f"{pb.name} cut-out", h, path)
+    check_net_area(pb.name, outline, holes, path)
     corners = set(snap_indices(outline, _points(pb.block, {"2"}, scale), tol / 2))
     corners |= set(chain_junctions(boundary, outline, tol / 2))
     grain_line = _line(_curves(pb.block, "7", scale, tol, path, label))

@@ -3,11 +3,14 @@ curves end to end into closed loops."""
 
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import ezdxf
 import numpy as np
+from ezdxf.math import arc_angle_span_deg, arc_segment_count
 
 from efabric.errors import PatternError
 from efabric.patterns.pieces import polygon_area
@@ -16,6 +19,10 @@ UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "inch": 0.0254, "in": 0.0254, "f
 # $INSUNITS codes (DXF reference) of the units above
 INSUNITS = {1: "inch", 2: "ft", 4: "mm", 5: "cm", 6: "m"}
 CURVE_TYPES = {"LINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE", "LWPOLYLINE", "POLYLINE"}
+# Resource limits: points one flattened curve may have, and how far from the origin (m) a point
+# may lie (10 km: beyond any cutting table; keeps areas and lengths far from float overflow).
+MAX_CURVE_POINTS = 100_000
+MAX_COORDINATE_M = 1e4
 
 
 @dataclass(frozen=True)
@@ -56,43 +63,96 @@ def entity_label(entity) -> str:
     return f"{entity.dxftype()} #{entity.dxf.handle} on layer {entity.dxf.layer}"
 
 
-def entity_points(entity, tol: float) -> list:
+def entity_points(entity, tol: float, limit: float = math.inf) -> list:
     """Points along a curve entity in WCS file units, chords within `tol` of the curve.
 
     Arcs, circles, ellipses and splines are sampled on the exact curve (ezdxf's own flattening);
     polylines are exploded into their lines and bulge arcs; straight segments keep their end points.
+    Defining points beyond `limit` file units from the origin, non-finite numbers, a radius <= 0 and
+    curves that would need more than MAX_CURVE_POINTS chords are refused before sampling.
     """
     kind = entity.dxftype()
     if kind == "LINE":
-        return [entity.dxf.start, entity.dxf.end]
+        return _bounded([entity.dxf.start, entity.dxf.end], limit)
     if kind in ("ARC", "CIRCLE"):
+        _bounded([entity.dxf.center], limit)
+        radius = float(entity.dxf.radius)
+        if not math.isfinite(radius) or radius <= 0.0:
+            raise PatternError(f"radius must be a positive number, got {radius:g}")
+        if radius > limit:
+            raise PatternError(f"radius {radius:g} is beyond the coordinate limit")
+        span = math.tau if kind == "CIRCLE" else math.radians(
+            arc_angle_span_deg(float(entity.dxf.start_angle), float(entity.dxf.end_angle)))
+        if not math.isfinite(span):
+            raise PatternError("arc angles must be finite")
+        _check_count(arc_segment_count(radius, span, tol) if span > 0 else 1, radius)
         return list(entity.flattening(sagitta=tol))
     if kind in ("ELLIPSE", "SPLINE"):
-        return list(entity.flattening(distance=tol))
+        if kind == "ELLIPSE":
+            _bounded([entity.dxf.center, entity.dxf.major_axis], limit)
+            major = float(np.linalg.norm(tuple(entity.dxf.major_axis)))
+            if major > 0:
+                _check_count(arc_segment_count(major, math.tau, tol), major)
+        else:
+            _bounded([*entity.control_points, *entity.fit_points], limit)
+        pts = list(itertools.islice(entity.flattening(distance=tol), MAX_CURVE_POINTS + 1))
+        if len(pts) > MAX_CURVE_POINTS:
+            raise PatternError(f"the curve needs more than {MAX_CURVE_POINTS} points at this chord tolerance")
+        return pts
     if kind in ("LWPOLYLINE", "POLYLINE"):
         first = entity.vertices_in_wcs() if kind == "LWPOLYLINE" else entity.points_in_wcs()
         pts: list = [next(iter(first), None)]
+        if pts[0] is None:
+            return []
+        _bounded(pts, limit)
         for part in entity.virtual_entities():
-            seg = entity_points(part, tol)
+            seg = entity_points(part, tol, limit)
+            if not seg:
+                continue
             # ezdxf explodes a clockwise bulge into a counter-clockwise ARC: walk it backwards
             if seg[-1].distance(pts[-1]) < seg[0].distance(pts[-1]):
                 seg = seg[::-1]
             pts.extend(seg[1:])
+            if len(pts) > MAX_CURVE_POINTS:
+                raise PatternError(f"the polyline needs more than {MAX_CURVE_POINTS} points")
         return pts if len(pts) > 1 else []
     raise PatternError(f"{kind} is not a curve", item=entity_label(entity))
+
+
+def _bounded(points, limit: float) -> list:
+    """`points` (Vec3 or tuples) if all their coordinates are finite and within `limit`."""
+    for q in points:
+        xyz = tuple(float(c) for c in q)
+        if not all(math.isfinite(c) for c in xyz):
+            raise PatternError(f"non-finite coordinate in ({', '.join(f'{c:g}' for c in xyz)})")
+        if max(abs(c) for c in xyz) > limit:
+            raise PatternError(
+                f"coordinate ({', '.join(f'{c:g}' for c in xyz)}) in file units lies beyond "
+                f"{MAX_COORDINATE_M:g} m from the origin")
+    return list(points)
+
+
+def _check_count(count: int, radius: float) -> None:
+    if count > MAX_CURVE_POINTS:
+        raise PatternError(
+            f"the arc (radius {radius:g}) needs {count} points at this chord tolerance, more than "
+            f"{MAX_CURVE_POINTS}; a huge bulge or radius?")
 
 
 def flatten(entity, scale: float, chord_tolerance: float) -> Curve:
     """Polyline approximation of a curve entity in metres; chords deviate at most `chord_tolerance` m."""
     label = entity_label(entity)
     try:
-        pts = np.array([(v.x, v.y) for v in entity_points(entity, chord_tolerance / scale)], dtype=float)
-    except PatternError:
-        raise
+        raw = entity_points(entity, chord_tolerance / scale, MAX_COORDINATE_M / scale)
+        pts = np.array([(v.x, v.y) for v in raw], dtype=float).reshape(-1, 2)
+    except PatternError as exc:
+        raise PatternError(exc.problem, item=exc.item or label) from None
     except Exception as exc:  # malformed entities fail inside ezdxf in many ways
         raise PatternError(f"cannot read the curve ({exc})", item=label) from None
     if len(pts) == 0 or not np.all(np.isfinite(pts)):
         raise PatternError("curve without usable points", item=label)
+    if np.abs(pts).max() * scale > MAX_COORDINATE_M:
+        raise PatternError(f"curve reaches beyond {MAX_COORDINATE_M:g} m from the origin", item=label)
     pts = dedupe(pts * scale)
     closed = bool(getattr(entity, "closed", False) or getattr(entity, "is_closed", False))
     closed = closed or entity.dxftype() == "CIRCLE" or (len(pts) > 2 and _same(pts[0], pts[-1], 0.0))
@@ -261,3 +321,53 @@ def point_in_polygon(point: np.ndarray, poly: np.ndarray) -> bool:
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
     return bool(np.count_nonzero(straddle & (x < xc)) % 2)
+
+
+def drop_duplicate_loops(
+    loops: list[np.ndarray], tol: float, path: str | Path, item: str | None = None
+) -> list[np.ndarray]:
+    """`loops` without contours drawn twice: a loop whose every vertex lies within `tol` of an earlier
+    loop of the same area (and the other way round) is dropped with a warning naming both.
+
+    Left in, a copy would nest inside its original as a hole and leave a 0 m^2 piece."""
+    import warnings
+
+    areas = [abs(polygon_area(q)) for q in loops]
+    order = sorted(range(len(loops)), key=lambda k: areas[k])
+    dropped: set[int] = set()
+    for pos, k in enumerate(order):
+        if k in dropped:
+            continue
+        for j in order[pos + 1:]:
+            if areas[j] - areas[k] > 1e-6 * max(areas[k], 1e-300) + tol * _perimeter(loops[k]):
+                break
+            if j not in dropped and _same_loop(loops[k], loops[j], tol):
+                dropped.add(max(j, k))
+                first, copy = sorted((j, k))
+                where = f"{item}: " if item else ""
+                warnings.warn(
+                    f"{path}: {where}contour {copy + 1} is drawn twice (the same as contour {first + 1});"
+                    " the copy is ignored", stacklevel=3)
+                if copy == k:
+                    break
+    return [q for k, q in enumerate(loops) if k not in dropped]
+
+
+def _perimeter(loop: np.ndarray) -> float:
+    return float(np.hypot(*(np.roll(loop, -1, axis=0) - loop).T).sum())
+
+
+def _same_loop(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    if np.abs(a.min(axis=0) - b.min(axis=0)).max() > tol or np.abs(a.max(axis=0) - b.max(axis=0)).max() > tol:
+        return False
+    return all(distance_to_loop(q, b) <= tol for q in a) and all(distance_to_loop(q, a) <= tol for q in b)
+
+
+def check_net_area(name: str, outline: np.ndarray, holes: list[np.ndarray], path: str | Path) -> None:
+    """PatternError when the holes cover the whole piece (a net area of 0 m^2 or less)."""
+    gross = abs(polygon_area(outline))
+    net = gross - sum(abs(polygon_area(h)) for h in holes)
+    if holes and net <= 1e-6 * gross:
+        raise PatternError(
+            f"its holes cover the whole piece (net area {net:.3g} m^2 of {gross:.3g} m^2)",
+            path=path, item=name)

@@ -14,9 +14,11 @@ from efabric.patterns.dxf_common import (
     Curve,
     OpenChain,
     chain_curves,
+    check_net_area,
     clean_loop,
     counter_clockwise,
     distance_to_loop,
+    drop_duplicate_loops,
     flatten,
     point_in_polygon,
     unit_scale,
@@ -39,12 +41,29 @@ def file_units(doc, path: str | Path, units: str | None) -> str:
     )
 
 
-def curve_entities(entities, depth: int = 0):
-    """The curve entities among `entities`, block references expanded into their placed content."""
+MAX_BLOCK_DEPTH = 16  # block references inside block references, at most
+MAX_ENTITIES = 200_000  # curve entities after expanding block references, at most
+
+
+def curve_entities(entities, depth: int = 0, inside: tuple[str, ...] = (), count: list | None = None):
+    """The curve entities among `entities`, block references expanded into their placed content.
+
+    A block that inserts itself (directly or through others), nesting deeper than MAX_BLOCK_DEPTH
+    and more than MAX_ENTITIES curves in all are refused (PatternError)."""
+    count = [0] if count is None else count
     for e in entities:
-        if e.dxftype() == "INSERT" and depth < 16:
-            yield from curve_entities(e.virtual_entities(), depth + 1)
+        if e.dxftype() == "INSERT":
+            name = str(e.dxf.get("name", ""))
+            if name in inside:
+                chain = " -> ".join((*inside[inside.index(name):], name))
+                raise PatternError(f"recursive block reference: {chain}")
+            if depth >= MAX_BLOCK_DEPTH:
+                raise PatternError(f"block references nested deeper than {MAX_BLOCK_DEPTH} ({name})")
+            yield from curve_entities(e.virtual_entities(), depth + 1, (*inside, name), count)
         elif e.dxftype() in CURVE_TYPES:
+            count[0] += 1
+            if count[0] > MAX_ENTITIES:
+                raise PatternError(f"more than {MAX_ENTITIES} curves (after expanding block references)")
             yield e
 
 
@@ -80,7 +99,7 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
             "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
         )
     loops, chains = chain_curves(curves, chord_tolerance, path)
-    groups = nest(loops)
+    groups = nest(drop_duplicate_loops(loops, chord_tolerance, path))
     marks = host_open_chains(groups, chains, chord_tolerance)
     names = piece_names(groups, texts(doc.modelspace(), scale), Path(path).stem)
     pattern = Pattern(source=str(path), units=unit)
@@ -89,6 +108,7 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
         check_outline(name, outline, path)
         for h in holes:
             check_outline(f"{name} hole", h, path)
+        check_net_area(name, outline, holes, path)
         pattern.add(
             Piece(
                 name=name,

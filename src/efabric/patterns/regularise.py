@@ -3,11 +3,59 @@ then redistribute points evenly by arc length along each side."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from efabric.errors import PatternError
-from efabric.patterns.pieces import Pattern, Piece
+from efabric.patterns.pieces import Pattern, Piece, polygon_perimeter
 from efabric.patterns.seams import Seam, check_seams, remap_seams, resample_seam
+
+# Boundary points (outlines and holes of all pieces) a regularisation may make, at most: beyond it
+# the meshes would take minutes and gigabytes. Raise it with `max_points=`.
+MAX_BOUNDARY_POINTS = 200_000
+# Points one graded side may get, at most.
+MAX_SIDE_POINTS = 200_000
+
+
+def check_settings(corner_angle: float, points_per_side: int | None, spacing: float | None,
+                   grading: float | None, item: str | None = None) -> None:
+    """PatternError for a setting that is not a finite number in its range."""
+    if (points_per_side is None) == (spacing is None):
+        raise PatternError("give exactly one of points per side or spacing", item=item)
+    if not (isinstance(corner_angle, int | float) and 0.0 < corner_angle <= 180.0):
+        raise PatternError(f"corner angle must be a number of degrees in (0, 180], got {corner_angle!r}",
+                           item=item)
+    if points_per_side is not None and (isinstance(points_per_side, bool)
+                                        or not isinstance(points_per_side, int | np.integer)
+                                        or points_per_side < 0):
+        raise PatternError(f"points per side must be an integer >= 0, got {points_per_side!r}", item=item)
+    if spacing is not None and not (isinstance(spacing, int | float) and 0.0 < spacing < math.inf):
+        raise PatternError(f"spacing must be a finite number > 0 m, got {spacing!r}", item=item)
+    if grading is not None and not (isinstance(grading, int | float) and 0.0 <= grading < math.inf):
+        raise PatternError(f"grading must be a finite number >= 0, got {grading!r}", item=item)
+
+
+def estimated_points(piece: Piece, corner_angle: float, points_per_side: int | None,
+                     spacing: float | None) -> float:
+    """About how many boundary points (outline and holes) regularising `piece` makes."""
+    total = 0.0
+    for k, loop in enumerate((piece.outline, *piece.holes)):
+        if points_per_side is not None:
+            keep = (*piece.corners, *piece.belt_points) if k == 0 else ()
+            sides = len(side_breaks(loop, corner_angle, tuple(keep))) + (len(piece.notches) if k == 0 else 0)
+            total += sides * (float(points_per_side) + 1.0)
+        else:
+            total += max(3.0, polygon_perimeter(loop) / spacing)
+    return total
+
+
+def check_point_budget(estimate: float, max_points: int, item: str | None = None) -> None:
+    if estimate > max_points:
+        raise PatternError(
+            f"regularising would make about {estimate:.3g} boundary points, more than the limit of "
+            f"{max_points} (use a larger --spacing or fewer --points-per-side; max_points= raises it)",
+            item=item)
 
 
 def turning_angles(loop: np.ndarray) -> np.ndarray:
@@ -54,6 +102,9 @@ def graded_positions(length: float, size: float, start: float, end: float, growt
     )
     inv = 1.0 / g
     u = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(t))])
+    if not u[-1] <= MAX_SIDE_POINTS:
+        raise PatternError(f"a graded side would get about {u[-1]:.3g} points, more than {MAX_SIDE_POINTS}"
+                           " (grading close to 1 next to a very short side?)")
     count = max(1, int(np.rint(u[-1])))
     return np.interp(u[-1] * np.arange(count) / count, u, t)
 
@@ -147,6 +198,7 @@ def regularise(
     points_per_side: int | None = None,
     spacing: float | None = None,
     grading: float | None = 1.5,
+    max_points: int = MAX_BOUNDARY_POINTS,
 ) -> tuple[Piece, dict[int, int]]:
     """Regularised copy of `piece` and the map old outline index -> new index of every side end.
 
@@ -155,19 +207,16 @@ def regularise(
     Each side gets `points_per_side` new points between its ends, or segments close to `spacing` m
     (graded by `grading` next to much shorter sides, see `resample_loop`; None: never graded).
     Holes are regularised the same way. The new piece's corners are all side ends.
+    Settings that are not finite or in range, and more than `max_points` boundary points expected,
+    are refused before any work (PatternError with the estimate).
     """
-    if (points_per_side is None) == (spacing is None):
-        raise PatternError("give exactly one of points per side or spacing", item=piece.name)
-    if points_per_side is not None and points_per_side < 0:
-        raise PatternError("points per side must be >= 0", item=piece.name)
-    if spacing is not None and not spacing > 0:
-        raise PatternError("spacing must be > 0", item=piece.name)
-    if grading is not None and not grading >= 0:
-        raise PatternError("grading must be >= 0", item=piece.name)
+    check_settings(corner_angle, points_per_side, spacing, grading, item=piece.name)
     n = len(piece.outline)
     for i in (*piece.corners, *piece.belt_points):
         if not 0 <= i < n:
             raise PatternError(f"corner or belt point {i} is outside 0..{n - 1}", item=piece.name)
+    check_point_budget(estimated_points(piece, corner_angle, points_per_side, spacing), max_points,
+                       item=piece.name)
     loop, old_to_loop, notch_nodes = with_notch_vertices(piece.outline, piece.notches)
     keep = (*old_to_loop[list(piece.corners)], *old_to_loop[list(piece.belt_points)], *notch_nodes)
     breaks = side_breaks(loop, corner_angle, tuple(int(i) for i in keep))
@@ -194,9 +243,14 @@ def regularise_pattern(
     points_per_side: int | None = None,
     spacing: float | None = None,
     grading: float | None = 1.5,
+    max_points: int = MAX_BOUNDARY_POINTS,
 ) -> tuple[Pattern, list[Seam]]:
     """Regularise every piece with seam ends kept as side ends, renumber the seams, then resample
-    any seam whose two ranges still differ in vertex count."""
+    any seam whose two ranges still differ in vertex count. More than `max_points` boundary points
+    in all are refused before any work."""
+    check_settings(corner_angle, points_per_side, spacing, grading)
+    check_point_budget(sum(estimated_points(p, corner_angle, points_per_side, spacing)
+                           for p in pattern.pieces), max_points)
     fatal = [p for p in check_seams(pattern, seams) if p.kind in ("missing", "range", "direction")]
     if fatal:
         raise PatternError(fatal[0].message, item=f"seam {fatal[0].seam}")
@@ -207,7 +261,8 @@ def regularise_pattern(
     pieces = []
     for piece in pattern.pieces:
         keep = tuple(sorted(set(piece.corners) | ends.get(piece.name, set())))
-        new, mapping = regularise(piece.with_(corners=keep), corner_angle, points_per_side, spacing, grading)
+        new, mapping = regularise(piece.with_(corners=keep), corner_angle, points_per_side, spacing, grading,
+                                  max_points)
         seams = remap_seams(seams, piece.name, mapping)
         pieces.append(new)
     result = Pattern(pieces, pattern.source, pattern.units)
