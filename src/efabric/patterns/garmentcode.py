@@ -25,6 +25,19 @@ from efabric.patterns.validate import check_outline
 DENSE = 256  # samples per curved edge before resampling by arc length
 RIGHT_WRONG = "right_wrong"  # a stitch's optional third entry: start meets start
 
+# What a specification may hold, at most (a real one: tens of panels, a few hundred edges).
+MAX_FILE_BYTES = 64 * 2**20
+MAX_DEPTH = 64  # JSON nesting
+MAX_PANELS = 1000
+MAX_EDGES = 20_000  # in all panels
+MAX_VERTICES = 10_000  # in one panel
+MAX_STITCHES = 20_000
+MAX_POINTS = 200_000  # outline points after sampling the curves, in all panels
+MAX_PANEL_SIZE_M = 100.0  # a panel's extent, and its translation from the origin
+MAX_CONTROL = 100.0  # control points within this many panel sizes of the panel
+MAX_ROTATION_DEG = 1e4
+UNITS_IN_METER = (1e-3, 1e6)  # 1 unit = 1 km ... 1 um
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -113,24 +126,42 @@ def _arc(
     return centre + r * np.column_stack([np.cos(ang), np.sin(ang)])
 
 
-def edge_curve(start: np.ndarray, end: np.ndarray, curvature, absolute: bool, where: str, path) -> np.ndarray:
-    """Dense points of one edge from start to end (both included), panel units."""
+def edge_curve(start: np.ndarray, end: np.ndarray, curvature, absolute: bool, where: str, path,
+               size: float | None = None) -> np.ndarray:
+    """Dense points of one edge from start to end (both included), panel units.
+
+    `size` (the panel's extent) bounds radii and control points: a radius up to 1e6 sizes, control
+    points within MAX_CONTROL sizes of the edge."""
     if curvature is None:
         return np.array([start, end])
+    chord = float(np.hypot(*(end - start)))
+    size = max(size or chord, chord)
     if isinstance(curvature, dict):
         kind, params = curvature.get("type"), curvature.get("params")
-    else:  # Garment-Pattern-Generator: a bare [t, s] quadratic control point
+    elif isinstance(curvature, list):  # Garment-Pattern-Generator: a bare [t, s] quadratic control point
         kind, params = "quadratic", [curvature]
-    try:
-        if kind == "circle":
-            radius, large, right = params
-            return _arc(start, end, float(radius), bool(large), bool(right), np.linspace(0.0, 1.0, DENSE + 1))
-        ctrl = [np.asarray(p, dtype=float) if absolute else _relative(start, end, p) for p in params]
-        if (kind, len(ctrl)) in (("quadratic", 1), ("cubic", 2)):
-            return bezier(np.array([start, *ctrl, end]), DENSE + 1)
-    except (TypeError, ValueError, IndexError):
-        pass
-    raise PatternError(f"unsupported curvature {curvature!r}", path=path, item=where)
+    else:
+        raise PatternError(f"unsupported curvature {_short(curvature)}", path=path, item=where)
+    if kind == "circle":
+        if not (isinstance(params, list) and len(params) == 3 and _is_number(params[0])
+                and all(isinstance(f, bool) or f in (0, 1) for f in params[1:])):
+            raise PatternError(f"a circle curvature is [radius, large_arc, right], got {_short(params)}",
+                               path=path, item=where)
+        radius = float(params[0])
+        if not 0.0 < radius <= 1e6 * size:
+            raise PatternError(f"circle radius {radius:g} must be > 0 and at most 1e6 times the panel size",
+                               path=path, item=where)
+        return _arc(start, end, radius, bool(params[1]), bool(params[2]), np.linspace(0.0, 1.0, DENSE + 1))
+    wanted = {"quadratic": 1, "cubic": 2}.get(kind) if isinstance(kind, str) else None
+    if wanted is not None and isinstance(params, list) and len(params) == wanted:
+        pts = [_point(p, "a control point", where, path) for p in params]
+        ctrl = [p if absolute else _relative(start, end, p) for p in pts]
+        mid = 0.5 * (start + end)
+        if any(float(np.hypot(*(c - mid))) > MAX_CONTROL * size for c in ctrl):
+            raise PatternError(f"control point {_short(params)} lies over {MAX_CONTROL:g} panel sizes away",
+                               path=path, item=where)
+        return bezier(np.array([start, *ctrl, end]), DENSE + 1)
+    raise PatternError(f"unsupported curvature {_short(curvature)}", path=path, item=where)
 
 
 def segments_needed(dense: np.ndarray, tol: float) -> int:
@@ -149,47 +180,137 @@ def segments_needed(dense: np.ndarray, tol: float) -> int:
     return max(1, math.ceil(length / math.sqrt(8.0 * tol / kappa)))
 
 
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a finite number")
+
+
+def _parse(text: str, path: Path):
+    """json.loads refusing NaN/Infinity; nesting too deep for the parser is a PatternError."""
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except RecursionError:
+        raise PatternError(f"JSON nested deeper than {MAX_DEPTH} levels", path=path) from None
+    except ValueError as exc:
+        if not isinstance(exc, json.JSONDecodeError):
+            raise PatternError(f"not a valid specification ({exc})", path=path) from None
+        raise
+
+
 def _load(path: Path) -> dict:
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise PatternError(f"file of {size / 2**20:.0f} MiB, more than {MAX_FILE_BYTES >> 20} MiB",
+                               path=path)
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise PatternError(f"cannot read the file ({exc.__class__.__name__})", path=path) from None
     try:
-        spec = json.loads(text)
+        spec = _parse(text, path)
     except json.JSONDecodeError:
         try:
-            spec = json.loads(strip_comments(text))
+            spec = _parse(strip_comments(text), path)
         except json.JSONDecodeError as exc:
             raise PatternError(f"not JSON (line {exc.lineno}: {exc.msg})", path=path) from None
+    _check_numbers(spec, path)
     if not isinstance(spec, dict) or not isinstance(spec.get("pattern"), dict):
         raise PatternError("no `pattern` object: not a GarmentCode specification", path=path)
     panels = spec["pattern"].get("panels")
     if not isinstance(panels, dict) or not panels:
         raise PatternError("`pattern.panels` is missing or empty", path=path)
+    if len(panels) > MAX_PANELS:
+        raise PatternError(f"{len(panels)} panels, more than {MAX_PANELS}", path=path)
+    stitches = spec["pattern"].get("stitches")
+    if stitches is not None and not isinstance(stitches, list):
+        raise PatternError("`pattern.stitches` must be a list", path=path)
+    if stitches and len(stitches) > MAX_STITCHES:
+        raise PatternError(f"{len(stitches)} stitches, more than {MAX_STITCHES}", path=path)
+    edges = 0
+    for name, panel in panels.items():
+        if not name.strip():
+            raise PatternError("a panel has an empty name", path=path)
+        if not isinstance(panel, dict):
+            raise PatternError("a panel must be an object", path=path, item=name)
+        edges += len(panel.get("edges") or ()) if isinstance(panel.get("edges"), list) else 0
+    if edges > MAX_EDGES:
+        raise PatternError(f"{edges} edges, more than {MAX_EDGES}", path=path)
     return spec
+
+
+def _check_numbers(spec, path: Path) -> None:
+    """Every number in the specification finite (1e400 parses to inf; huge integers overflow)."""
+    stack = [(spec, "", 0)]
+    while stack:
+        value, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise PatternError(f"JSON nested deeper than {MAX_DEPTH} levels", path=path,
+                               item=where if len(where) < 40 else where[:37] + "...")
+        if isinstance(value, dict):
+            stack.extend((v, f"{where}.{k}" if where else str(k), depth + 1) for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value))
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise PatternError("not a finite number", path=path, item=where)
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**53:
+            raise PatternError(f"integer {value:.3g} is out of range", path=path, item=where)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _is_index(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _point(value, what: str, where: str, path) -> np.ndarray:
+    """Two finite numbers."""
+    if not (isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)):
+        raise PatternError(f"{what} must be two numbers, got {_short(value)}", path=path, item=where)
+    return np.array(value, dtype=float)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _panel_edges(name: str, panel: dict, absolute: bool, scale: float, path) -> list[np.ndarray]:
     """Dense metre points of each edge of a panel, checked to form one closed loop."""
-    try:
-        verts = np.asarray(panel["vertices"], dtype=float)
-        edges = panel["edges"]
-        ends = [(int(e["endpoints"][0]), int(e["endpoints"][1])) for e in edges]
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise PatternError(
-            f"malformed panel ({exc.__class__.__name__}: {exc})", path=path, item=name
-        ) from None
-    if verts.ndim != 2 or verts.shape[1] != 2 or len(ends) < 2 or not np.all(np.isfinite(verts)):
-        raise PatternError("a panel needs finite 2D vertices and at least two edges", path=path, item=name)
-    for k, (a, b) in enumerate(ends):
+    raw_verts, edges = panel.get("vertices"), panel.get("edges")
+    if not isinstance(raw_verts, list) or not isinstance(edges, list):
+        raise PatternError("a panel needs `vertices` and `edges` lists", path=path, item=name)
+    if len(raw_verts) > MAX_VERTICES:
+        raise PatternError(f"{len(raw_verts)} vertices, more than {MAX_VERTICES}", path=path, item=name)
+    verts = np.array([_point(v, f"vertex {i}", name, path) for i, v in enumerate(raw_verts)]).reshape(-1, 2)
+    if len(edges) < 2:
+        raise PatternError("a panel needs at least two edges", path=path, item=name)
+    size = float(np.ptp(verts, axis=0).max()) if len(verts) else 0.0
+    if size * scale > MAX_PANEL_SIZE_M:
+        raise PatternError(f"the panel is {size * scale:.3g} m across, more than {MAX_PANEL_SIZE_M:g} m",
+                           path=path, item=name)
+    if np.abs(verts).max(initial=0.0) * scale > 10 * MAX_PANEL_SIZE_M:
+        raise PatternError("vertices lie too far from the panel origin", path=path, item=name)
+    ends = []
+    for k, e in enumerate(edges):
+        ep = e.get("endpoints") if isinstance(e, dict) else None
+        if not (isinstance(ep, list) and len(ep) == 2 and all(_is_index(v) for v in ep)):
+            raise PatternError(f"edge {k}: `endpoints` must be two vertex indices, got {_short(ep)}",
+                               path=path, item=name)
+        a, b = ep
         if not (0 <= a < len(verts) and 0 <= b < len(verts)):
-            raise PatternError(f"edge {k} names a missing vertex", path=path, item=name)
+            raise PatternError(f"edge {k} names a missing vertex ({a}, {b}; the panel has {len(verts)})",
+                               path=path, item=name)
+        if a == b or not np.any(verts[a] != verts[b]):
+            raise PatternError(f"edge {k} has zero length (vertices {a} and {b})", path=path, item=name)
+        ends.append((a, b))
+    for k, (_, b) in enumerate(ends):
         if b != ends[(k + 1) % len(ends)][0]:
             raise PatternError(
                 f"edge {k} does not end where edge {(k + 1) % len(ends)} starts", path=path, item=name
             )
     return [
-        edge_curve(verts[a], verts[b], e.get("curvature"), absolute, f"{name} edge {k}", path) * scale
+        edge_curve(verts[a], verts[b], e.get("curvature"), absolute, f"{name} edge {k}", path, size) * scale
         for k, ((a, b), e) in enumerate(zip(ends, edges, strict=True))
     ]
 
@@ -201,16 +322,19 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
     stitch get the same number of chords, so every seam's ranges have equal vertex counts.
     """
     path = Path(path)
+    if not (isinstance(chord_tolerance, int | float) and 0.0 < chord_tolerance < math.inf):
+        raise PatternError(f"chord tolerance must be a finite number > 0 m, got {chord_tolerance!r}",
+                           path=path)
     spec = _load(path)
     props = spec.get("properties") or {}
     if not isinstance(props, dict):
         raise PatternError("`properties` must be an object", path=path)
-    try:
-        per_m = float(props.get("units_in_meter", 100))
-    except (TypeError, ValueError):
-        per_m = math.nan
-    if not (math.isfinite(per_m) and per_m > 0):
-        raise PatternError("`properties.units_in_meter` must be a positive number", path=path)
+    raw = props.get("units_in_meter", 100)
+    per_m = float(raw) if _is_number(raw) else math.nan
+    if not (math.isfinite(per_m) and UNITS_IN_METER[0] <= per_m <= UNITS_IN_METER[1]):
+        raise PatternError("`properties.units_in_meter` must be a positive number from "
+                           f"{UNITS_IN_METER[0]:g} to "
+                           f"{UNITS_IN_METER[1]:g}, got {_short(raw)}", path=path)
     scale = 1.0 / per_m
     absolute = props.get("curvature_coords", "relative") == "absolute"
     panels: dict = spec["pattern"]["panels"]
@@ -218,8 +342,22 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
     dense = {name: _panel_edges(name, panel, absolute, scale, path) for name, panel in panels.items()}
     counts = {name: [segments_needed(d, chord_tolerance) for d in ds] for name, ds in dense.items()}
     pairs = [_stitch_ends(s, k, dense, path) for k, s in enumerate(stitches)]
+    seen: dict[frozenset, int] = {}
+    for k, (a, b, _) in enumerate(pairs):
+        if a == b:
+            raise PatternError(f"edge {a[1]} of panel {a[0]!r} is stitched to itself", path=path,
+                               item=f"stitch {k}")
+        key = frozenset((a, b))
+        if key in seen:
+            raise PatternError(f"the same edges as stitch {seen[key]} ({a[0]}.{a[1]} - {b[0]}.{b[1]})",
+                               path=path, item=f"stitch {k}")
+        seen[key] = k
     for (pa, ea), (pb, eb), _ in pairs:
         counts[pa][ea] = counts[pb][eb] = max(counts[pa][ea], counts[pb][eb])
+    total = sum(sum(c) for c in counts.values())
+    if total > MAX_POINTS:
+        raise PatternError(f"sampling the curves within {chord_tolerance:g} m would make {total} outline "
+                           f"points, more than {MAX_POINTS}", path=path)
 
     pattern = Pattern(source=str(path), units="cm" if per_m == 100 else f"1/{per_m:g} m")
     edges: dict[str, list[BoundaryRange]] = {}
@@ -238,10 +376,11 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
         check_outline(name, outline, path)
         pattern.add(Piece(name=name, outline=outline, corners=tuple(sorted(corners))))
         edges[name] = ranges
-        placements[name] = Placement(
-            tuple(v * scale for v in _vector3(panel, "translation", name, path)),
-            _vector3(panel, "rotation", name, path),
-        )
+        translation = tuple(v * scale for v in _vector3(panel, "translation", name, path))
+        if max(abs(v) for v in translation) > MAX_PANEL_SIZE_M:
+            raise PatternError(f"`translation` is over {MAX_PANEL_SIZE_M:g} m from the origin", path=path,
+                               item=name)
+        placements[name] = Placement(translation, _vector3(panel, "rotation", name, path))
     seams = []
     for (pa, ea), (pb, eb), right_wrong in pairs:
         rb = edges[pb][eb]
@@ -265,11 +404,13 @@ def load_garmentcode(path: str | Path, *, chord_tolerance: float = 0.5e-3) -> Ga
 
 def _vector3(panel: dict, key: str, name: str, path) -> tuple[float, float, float]:
     """A panel's `translation` or `rotation`: three numbers, zeros when absent."""
-    value = panel.get(key, (0.0, 0.0, 0.0))
-    try:
-        x, y, z = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise PatternError(f"`{key}` must be three numbers, got {value!r}", path=path, item=name) from None
+    value = panel.get(key, [0.0, 0.0, 0.0])
+    if not (isinstance(value, list) and len(value) == 3 and all(_is_number(v) for v in value)):
+        raise PatternError(f"`{key}` must be three numbers, got {_short(value)}", path=path, item=name)
+    x, y, z = (float(v) for v in value)
+    if key == "rotation" and max(abs(x), abs(y), abs(z)) > MAX_ROTATION_DEG:
+        raise PatternError(f"`rotation` beyond {MAX_ROTATION_DEG:g} degrees: {_short(value)}",
+                           path=path, item=name)
     return x, y, z
 
 
@@ -280,10 +421,15 @@ def _stitch_ends(stitch, k: int, dense: dict, path) -> tuple[tuple[str, int], tu
     if flip and stitch[2] != RIGHT_WRONG:
         raise PatternError(f"unknown stitch flag {stitch[2]!r} (GarmentCode knows {RIGHT_WRONG!r})",
                            path=path, item=item)
-    try:
-        ends = [(str(side["panel"]), int(side["edge"])) for side in (stitch[:2] if flip else stitch)]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise PatternError(f"malformed stitch ({exc})", path=path, item=item) from None
+    if not isinstance(stitch, list):
+        raise PatternError(f"a stitch is a list of two sides, got {_short(stitch)}", path=path, item=item)
+    ends = []
+    for side in stitch[:2] if flip else stitch:
+        if not (isinstance(side, dict) and isinstance(side.get("panel"), str)
+                and _is_index(side.get("edge"))):
+            raise PatternError(f"a stitch side is {{\"panel\": name, \"edge\": index}}, got {_short(side)}",
+                               path=path, item=item)
+        ends.append((side["panel"], side["edge"]))
     if len(ends) != 2:
         raise PatternError(f"a stitch joins two edges, this one has {len(ends)}", path=path, item=item)
     for panel, edge in ends:
