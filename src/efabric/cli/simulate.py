@@ -69,17 +69,38 @@ def simulate(
     scene_file: Path = typer.Argument(..., help="Scene configuration TOML (see docs/formats.md)."),
     out: Path = typer.Option(Path("out"), "-o", "--out", help="Folder for the trajectory, picture, summary."),
     as_json: bool = JSON_SUMMARY,
+    max_steps: int = typer.Option(2_000_000, "--max-steps", min=1,
+                                  help="Refuse a run of more solver steps (duration / time step)."),
+    max_frames: int = typer.Option(100_000, "--max-frames", min=1,
+                                   help="Refuse a run of more frames (duration x frame rate)."),
+    max_trajectory_gb: float = typer.Option(2.0, "--max-trajectory-gb", min=0.0,
+                                            help="Refuse a run whose trajectory would be larger, GB."),
+    max_memory_gb: float = typer.Option(16.0, "--max-memory-gb", min=0.0,
+                                        help="Refuse a run estimated to need more memory, GB."),
 ) -> None:
-    """Run a scene: dress its garment on its avatar, write the trajectory and a summary."""
-    from efabric.garment.job import run_dressing, scene_avatar, scene_garment
+    """Run a scene: dress its garment on its avatar, write the trajectory and a summary.
+
+    Everything is checked before OUT is touched: settings, materials, garment, avatar, fixed
+    vertices, and the run's estimated steps, frames, trajectory size and memory against the limits
+    (docs/reliability.md)."""
+    from efabric.errors import ConfigError
+    from efabric.garment.job import GB, RunLimits, check_scene, run_dressing, scene_avatar, scene_garment
     from efabric.garment.scene import load_scene
 
     scene = load_scene(scene_file)
     base = scene_file.resolve().parent
-    with _simulating(scene.simulation.duration, f"simulate {scene_file.stem}") as tick:
-        garment = scene_garment(scene, base)
-        avatar = scene_avatar(scene, base)
-        summary = run_dressing(garment, avatar, scene, out, progress=tick, label=scene_file.stem, base=base)
+    limits = RunLimits(max_steps, max_frames, max_trajectory_gb * GB, max_memory_gb * GB)
+    try:
+        check_scene(scene, base, limits)
+        with _simulating(scene.simulation.duration, f"simulate {scene_file.stem}") as tick:
+            garment = scene_garment(scene, base)
+            avatar = scene_avatar(scene, base)
+            summary = run_dressing(garment, avatar, scene, out, progress=tick, label=scene_file.stem,
+                                   base=base, limits=limits)
+    except ConfigError as err:
+        if err.path is not None:
+            raise
+        raise ConfigError(err.problem, path=scene_file, item=err.item) from None
     _report(summary, out, as_json)
 
 

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydantic import ValidationError
 
-from efabric.errors import ConfigError, EfabricError
+from efabric.errors import ConfigError, EfabricError, config_error
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
 from efabric.garment.dressing import DressingSimulation, final_checks
 from efabric.garment.placement import Placement, grain_frame
@@ -18,7 +20,7 @@ from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
 from efabric.io.animation import Topology
 from efabric.io.outputs import atomic_file
-from efabric.io.trj import TrajectoryWriter
+from efabric.io.trj import TrajectoryWriter, _header, _record_dtype
 from efabric.lab.library import resolve_material
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.pieces import Pattern
@@ -27,6 +29,119 @@ from efabric.physics.material import Material
 from efabric.physics.simulation import Observer, Progress, Simulation
 
 RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed around the body
+
+# Rough peak memory of a dressing run (docs/reliability.md, "Cost estimate"): per cloth vertex the
+# state, forces, three block-sparse Jacobians (about 20 3x3 blocks a row: membrane neighbours and
+# bending patches) and the direct solver's fill; per avatar triangle its mesh, normals and BVH.
+BYTES_PER_VERTEX = 16_000
+BYTES_PER_AVATAR_TRIANGLE = 600
+BASE_BYTES = 300_000_000  # the interpreter, numpy, scipy, Numba and their caches
+GB = 1e9
+
+
+@dataclass(frozen=True)
+class RunLimits:
+    """What a run may cost before it is refused (`efabric simulate --max-steps ...` raises them)."""
+
+    max_steps: int = 2_000_000
+    max_frames: int = 100_000
+    max_trajectory_bytes: float = 2 * GB
+    max_memory_bytes: float = 16 * GB
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """The cost of a dressing run known before it starts: steps, frames and, once meshed, the
+    vertices, the trajectory's size in bytes and the peak memory."""
+
+    steps: int
+    frames: int
+    vertices: int | None = None
+    trajectory_bytes: int | None = None
+    memory_bytes: int | None = None
+
+    def __str__(self) -> str:
+        parts = [f"{self.steps:,} steps", f"{self.frames:,} frames"]
+        if self.vertices is not None:
+            parts.append(f"{self.vertices:,} vertices")
+        if self.trajectory_bytes is not None:
+            parts.append(f"trajectory {self.trajectory_bytes / GB:.3g} GB")
+        if self.memory_bytes is not None:
+            parts.append(f"memory {self.memory_bytes / GB:.3g} GB")
+        return ", ".join(parts)
+
+
+def _count(value: float) -> int:
+    """A count estimate as an int, saturating instead of overflowing."""
+    return int(min(value, 1e18))
+
+
+def validated_scene(scene: Scene) -> Scene:
+    """The scene validated again (settings assigned in code after loading, as the demo does, are
+    checked too): a ConfigError naming the field, before any work."""
+    try:
+        return Scene.model_validate(scene.model_dump())
+    except ValidationError as err:
+        raise config_error(err) from None
+
+
+def schedule_estimate(scene: Scene) -> RunEstimate:
+    """Steps and frames of the scene's run: duration over the smaller solver step (seam joining or
+    draping; step halvings add more), and one frame per 1/frame_rate s (at most one a step)."""
+    sim = scene.simulation
+    dt = min(sim.time_step, sim.drape_time_step or sim.time_step)
+    steps = _count(math.ceil(sim.duration / dt))
+    frames = _count(min(math.floor(sim.duration * sim.frame_rate), steps) + 1)
+    return RunEstimate(steps, frames)
+
+
+def run_estimate(scene: Scene, topology: Topology, avatar_triangles: int) -> RunEstimate:
+    """schedule_estimate with the vertices, the exact trajectory size (header + frames x record of
+    float32 positions, 12 bytes a vertex) and the rough peak memory."""
+    base = schedule_estimate(scene)
+    n = len(topology.survivor)
+    size = len(_header(topology)) + base.frames * _record_dtype(topology).itemsize
+    memory = BASE_BYTES + BYTES_PER_VERTEX * n + BYTES_PER_AVATAR_TRIANGLE * avatar_triangles
+    return RunEstimate(base.steps, base.frames, n, int(size), int(memory))
+
+
+def check_limits(estimate: RunEstimate, limits: RunLimits | None = None) -> RunEstimate:
+    """Refuse a run whose estimate is beyond the limits: a ConfigError with the estimate and the
+    option that raises the limit."""
+    limits = limits or RunLimits()
+    checks = [
+        (estimate.steps, limits.max_steps, "steps", "--max-steps N", "simulation.time_step"),
+        (estimate.frames, limits.max_frames, "frames", "--max-frames N", "simulation.frame_rate"),
+        (estimate.trajectory_bytes, limits.max_trajectory_bytes, "GB of trajectory",
+         "--max-trajectory-gb GB", "simulation.frame_rate"),
+        (estimate.memory_bytes, limits.max_memory_bytes, "GB of memory", "--max-memory-gb GB",
+         "garment.spacing"),
+    ]
+    for value, limit, what, option, item in checks:
+        if value is not None and value > limit:
+            scale = GB if what.startswith("GB") else 1
+            shown = f"{value / scale:.3g}" if scale != 1 else f"{value:,}"
+            cap = f"{limit / scale:.3g} GB" if scale != 1 else f"{limit:,}"
+            raise ConfigError(f"the run would need {shown} {what}, beyond the limit of {cap} "
+                              f"(estimate: {estimate}); shorten it or raise the limit with "
+                              f"`efabric simulate {option}`", item=item)
+    return estimate
+
+
+def check_fixed(scene: Scene, garment: PreparedGarment) -> list[tuple[str, int]]:
+    """The scene's fixed vertices as (piece, index), each one a vertex of a meshed piece."""
+    fixed = []
+    for k, spec in enumerate(scene.fixed):
+        piece, _, index = spec.rpartition(":")
+        mesh = garment.meshes.get(piece)
+        if mesh is None:
+            raise ConfigError(f"{spec!r}: no such piece in the garment (pieces: {', '.join(garment.meshes)})",
+                              item=f"fixed.{k}")
+        if int(index) >= len(mesh.vertices):
+            raise ConfigError(f"{spec!r}: piece {piece} has vertices 0..{len(mesh.vertices) - 1}",
+                              item=f"fixed.{k}")
+        fixed.append((piece, int(index)))
+    return fixed
 
 
 @dataclass(frozen=True)
@@ -121,23 +236,28 @@ def run_dressing(
     garment: PreparedGarment, avatar, scene: Scene, out: Path,
     placements: dict[str, Placement] | None = None,
     progress: Callable[[float], None] | None = None, label: str = "garment", base: Path | None = None,
-    observers: list[Observer] | tuple = (),
+    observers: list[Observer] | tuple = (), limits: RunLimits | None = None,
 ) -> dict:
     """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures; material
     paths are taken from `base` (the scene file's folder).
 
     Everything is checked before out/ is touched; the trajectory is written under a temporary name
     and renamed at the end, so a failed or interrupted run leaves earlier results as they were and
-    keeps what it simulated as out/<label>.partial.trj."""
+    keeps what it simulated as out/<label>.partial.trj. The settings are checked first, then the
+    steps and frames against `limits` (RunLimits), then fixed vertices and materials, then the
+    trajectory size and memory once the cloth is assembled."""
     wall0 = time.perf_counter()
-    fixed = [(p, int(i)) for p, _, i in (f.rpartition(":") for f in scene.fixed)]
+    scene = validated_scene(scene)
+    check_limits(schedule_estimate(scene), limits)
+    fixed = check_fixed(scene, garment)
     cloth = garment_cloth(garment, avatar, scene_materials(scene, garment, base), placements, fixed)
-    sim = DressingSimulation(cloth, avatar.vertices, avatar.faces, scene.dressing)
     model = cloth.model
     topology = Topology(
         triangles=model.triangles, piece=model.piece, uv=model.uv.astype(np.float32),
         survivor=np.arange(model.n_vertices), piece_names=model.piece_names,
     )
+    check_limits(run_estimate(scene, topology, len(avatar.faces)), limits)
+    sim = DressingSimulation(cloth, avatar.vertices, avatar.faces, scene.dressing)
     out.mkdir(parents=True, exist_ok=True)
     trj = out / f"{label}.trj"
     part = out / f".{label}.trj.part"
@@ -183,6 +303,17 @@ def run_dressing(
     with atomic_file(out / "summary.json", "w") as fh:
         fh.write(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def check_scene(scene: Scene, base: Path | None = None, limits: RunLimits | None = None) -> RunEstimate:
+    """What can be checked of a scene before its garment is meshed: the settings, the steps and
+    frames against `limits`, and every material it names (library names or files from `base`)."""
+    scene = validated_scene(scene)
+    estimate = check_limits(schedule_estimate(scene), limits)
+    resolve_material(scene.materials.default, base)
+    for spec in scene.materials.pieces.values():
+        resolve_material(spec, base)
+    return estimate
 
 
 def scene_garment(scene: Scene, base: Path) -> PreparedGarment:

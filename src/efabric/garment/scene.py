@@ -22,7 +22,8 @@ from efabric.garment.settings import (
 class GarmentSettings(Section):
     bundled: Literal["skirt", "dress"] | None = "skirt"
     project: str | None = Field(None, description="garment project folder, relative to the scene")
-    spacing: float = Field(0.04, gt=0, description="boundary point spacing and target edge length, m")
+    spacing: float = Field(0.04, ge=5e-3, le=0.5,
+                           description="boundary point spacing and target edge length, m (5 mm .. 50 cm)")
 
 
 class AvatarSettings(Section):

@@ -65,6 +65,34 @@ def bending_rigidity_at(theta: np.ndarray, b_warp: float, b_weft: float, b_bias:
     return 1.0 / inv
 
 
+# Physical bounds of every scalar (docs/reliability.md, "Materials"): wide enough for every fabric
+# from tulle to heavy canvas and for the dimensionless benchmarks (Eischen's strip: EA = 3.5e-3 N/m,
+# EI = 3.5e-9 N*m), narrow enough that masses, stiffnesses and damping stay far from overflow.
+BOUNDS = {
+    "areal_density": (1e-3, 10.0),  # kg/m^2: 1 g/m^2 (below the lightest nonwovens, ~5 g/m^2) .. 10 kg/m^2
+    "thickness": (1e-6, 0.1),  # m: 1 um .. 10 cm
+    "stretch_warp": (1e-6, 1e9),  # N/m (E*h): knits ~10, wovens ~1e4, films ~1e6
+    "stretch_weft": (1e-6, 1e9),
+    "shear": (1e-9, 1e9),  # N/m (G*h)
+    "poisson_warp_weft": (0.0, 10.0),  # nu12 (nu12*nu21 < 1 checked apart)
+    "bending_warp": (1e-15, 1.0),  # N*m: KES-F B 0.005..1 gf cm^2/cm is 5e-7..1e-4 N*m
+    "bending_weft": (1e-15, 1.0),
+    "bending_bias": (1e-15, 1.0),
+    "damping_mass": (0.0, 1e3),  # 1/s: 1e3 damps velocities out in 1 ms
+    "damping_strain": (0.0, 1.0),  # s: stiffness-proportional; library fabrics use 1e-4
+    "friction": (0.0, 2.0),  # Coulomb coefficient: fabrics 0.1..0.8, rubber up to ~2
+    "shear_friction": (0.0, 1e6),  # N/m
+    "shear_friction_growth": (0.0, 1e6),  # N/m per unit shear
+}
+BOUND_UNITS = {"areal_density": "kg/m^2", "thickness": "m", "stretch_warp": "N/m", "stretch_weft": "N/m",
+               "shear": "N/m", "bending_warp": "N*m", "bending_weft": "N*m", "bending_bias": "N*m",
+               "damping_mass": "1/s", "damping_strain": "s", "shear_friction": "N/m",
+               "shear_friction_growth": "N/m"}
+POSITIVE = ("areal_density", "thickness", "stretch_warp", "stretch_weft", "shear", "bending_warp",
+            "bending_weft", "bending_bias")
+NON_NEGATIVE = ("damping_mass", "damping_strain", "friction", "shear_friction", "shear_friction_growth")
+
+
 @dataclass(frozen=True)
 class Material:
     """An orthotropic fabric; axis 1 = warp (material-frame +u), axis 2 = weft.
@@ -103,25 +131,27 @@ class Material:
                 f"bending {b} uN m)")
 
     def __post_init__(self) -> None:
-        positive = {
-            "areal_density": self.areal_density,
-            "thickness": self.thickness,
-            "stretch_warp": self.stretch_warp,
-            "stretch_weft": self.stretch_weft,
-            "shear": self.shear,
-            "bending_warp": self.bending_warp,
-            "bending_weft": self.bending_weft,
-            "bending_bias": self.bending_bias,
-        }
-        for key, value in positive.items():
-            if not (np.isfinite(value) and value > 0):
+        for key, (low, high) in BOUNDS.items():
+            value = getattr(self, key)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise MaterialError(f"{key} must be a number, got {value!r}", item=self.name) from None
+            if not np.isfinite(value):
+                raise MaterialError(f"{key} must be a finite number, got {value!r}", item=self.name)
+            if key in POSITIVE and not value > 0:
                 raise MaterialError(f"{key} must be a positive number, got {value!r}", item=self.name)
+            if key in NON_NEGATIVE and value < 0:
+                raise MaterialError(f"{key} must not be negative (damping and friction), got {value!r}",
+                                    item=self.name)
+            if not low <= value <= high:
+                unit = BOUND_UNITS.get(key, "")
+                raise MaterialError(f"{key} = {value:g} {unit} is outside the physical bounds "
+                                    f"{low:g}..{high:g} {unit} (docs/reliability.md)".replace("  ", " "),
+                                    item=self.name)
         nu21 = self.poisson_warp_weft * self.stretch_weft / self.stretch_warp
         if not (0 <= self.poisson_warp_weft and self.poisson_warp_weft * nu21 < 1):
             raise MaterialError("Poisson ratios need 0 <= nu12 and nu12*nu21 < 1", item=self.name)
-        if self.damping_mass < 0 or self.damping_strain < 0 or self.friction < 0 or self.shear_friction < 0 \
-                or self.shear_friction_growth < 0:
-            raise MaterialError("damping and friction must not be negative", item=self.name)
 
     @property
     def has_shear_friction(self) -> bool:

@@ -22,6 +22,17 @@ from efabric.physics.model import ClothModel
 from efabric.physics.sparse import BlockPattern
 
 
+def _hinge_gradients(x: np.ndarray, hinges: np.ndarray, grads: np.ndarray) -> np.ndarray:
+    """hinge_gradients, with NaN angles where a hinge has collapsed (a zero-length edge or a
+    zero-area wing, as in a diverging trial step with damping or density of 1e30): the Numba kernel
+    raises ZeroDivisionError there, which must reach the solver as non-finite forces instead."""
+    try:
+        return hinge_gradients(x, hinges, grads)
+    except ZeroDivisionError:
+        grads[:] = np.nan
+        return np.full(len(hinges), np.nan)
+
+
 class BendingForce:
     """Hinge bending with rosette curvature (ForceTerm), exact forces and Jacobian (docs/bending.md).
 
@@ -71,7 +82,7 @@ class BendingForce:
     def curvatures(self, x: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Curvature tensors (m, 3) = (k_11, k_22, k_12) in 1/m of the triangles at positions x (n, 3)."""
         xa = np.concatenate([np.asarray(x, dtype=float), self._ghost_positions(t)])
-        theta = hinge_gradients(xa, self.hinges, np.zeros((len(self.hinges), 4, 3)))
+        theta = _hinge_gradients(xa, self.hinges, np.zeros((len(self.hinges), 4, 3)))
         return rosette_curvatures(theta, self.tri_hinges, self.cmap)
 
     def _moments(self, kappa: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -87,7 +98,9 @@ class BendingForce:
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
         xa = np.concatenate([np.asarray(x, dtype=float), self._ghost_positions(t)])
         grads = np.zeros((len(self.hinges), 4, 3))
-        theta = hinge_gradients(xa, self.hinges, grads)
+        theta = _hinge_gradients(xa, self.hinges, grads)
+        if not np.all(np.isfinite(theta)):  # a collapsed hinge has no angle: the solver halves its step
+            return ForceResult(np.full((self.n, 3), np.nan), None, None, float("nan"))
         kappa = rosette_curvatures(theta, self.tri_hinges, self.cmap)
         w, moment, tangent = self._moments(kappa)
         energy = float(np.sum(self.area * w))
