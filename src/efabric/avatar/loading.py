@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,9 @@ UNIT_SCALE = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "inch": 0.0254}
 SUFFIXES = {".obj", ".ply", ".stl", ".gltf", ".glb", ".off"}
 PLAUSIBLE_HEIGHT = (0.4, 2.6)  # m: a child's to a very tall adult's standing height
 MAX_OPEN_FRACTION = 0.01  # boundary edges allowed, as a fraction of all edges ("nearly closed")
+MAX_COORDINATE = 1e9  # file units: beyond it a body in any unit is a damaged file
+MAX_FILE_BYTES = 2**30
+FORMAT_NAMES = {".obj": "OBJ", ".ply": "PLY", ".stl": "STL", ".gltf": "glTF", ".glb": "GLB", ".off": "OFF"}
 
 
 def guess_units(height: float) -> str | None:
@@ -37,12 +42,7 @@ def load_avatar(
         raise AvatarError(f"unsupported mesh format {path.suffix!r} (use OBJ, PLY, STL, glTF/GLB)", path=path)
     if not path.is_file():
         raise AvatarError("file not found", path=path)
-    try:
-        mesh = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many kinds of errors on broken files
-        raise AvatarError(f"cannot read mesh: {exc}", path=path) from exc
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise AvatarError("no triangles in the file", path=path)
+    mesh = read_mesh(path)
     vertices, faces, info = _checked_mesh(mesh, path)
     vertices = _to_z_up(vertices, up, path)
     height = float(np.ptp(vertices[:, 2]))
@@ -66,6 +66,160 @@ def load_avatar(
     except ValueError as exc:
         info["landmarks_error"] = str(exc)
     return avatar
+
+
+def read_mesh(path: Path) -> trimesh.Trimesh:
+    """The triangles of a mesh file with vertices merged; AvatarError naming the real problem for a
+    damaged file, a non-finite or absurd vertex, a face naming a missing vertex, or no triangles.
+
+    Vertices are checked before trimesh's processing, which would silently drop the triangles of a
+    NaN vertex and leave a hole."""
+    kind = FORMAT_NAMES.get(path.suffix.lower(), path.suffix)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise AvatarError(f"cannot read the file ({exc.strerror or exc})", path=path) from None
+    if size > MAX_FILE_BYTES:
+        raise AvatarError(f"{kind} file of {size / 2**20:.0f} MiB, more than {MAX_FILE_BYTES >> 20} MiB",
+                          path=path)
+    if kind in ("glTF", "GLB"):
+        check_gltf(path)
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except MemoryError:
+        raise AvatarError(f"the {kind} file asks for more memory than there is (damaged?)",
+                          path=path) from None
+    except Exception as exc:  # trimesh raises many kinds of errors on broken files
+        raise AvatarError(f"cannot read the {kind} file: {_reason(exc, kind)}", path=path) from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise AvatarError(f"no triangles in the {kind} file", path=path)
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    bad = ~np.all(np.isfinite(v), axis=1)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise AvatarError(f"{int(bad.sum())} vertex(es) with non-finite coordinates (NaN or inf), the "
+                          f"first is vertex {k}: ({', '.join(f'{c:g}' for c in v[k])})", path=path)
+    if len(v) and np.abs(v).max() > MAX_COORDINATE:
+        k = int(np.abs(v).max(axis=1).argmax())
+        raise AvatarError(f"vertex {k} lies {np.abs(v[k]).max():.3g} file units from the origin, beyond "
+                          f"{MAX_COORDINATE:g}", path=path)
+    if f.ndim != 2 or f.shape[1] != 3 or f.min() < 0 or f.max() >= len(v):
+        raise AvatarError("a face names a vertex the file does not have", path=path)
+    try:
+        mesh.process()
+    except Exception as exc:
+        raise AvatarError(f"cannot use the {kind} mesh: {_reason(exc, kind)}", path=path) from None
+    return mesh
+
+
+def _reason(exc: BaseException, kind: str) -> str:
+    """One line saying why trimesh failed; its internal errors on damaged files read as such."""
+    text = " ".join(str(exc).split())
+    text = text if len(text) <= 160 else text[:157] + "..."
+    if isinstance(exc, OSError):
+        return exc.strerror or text
+    if isinstance(exc, KeyError):
+        return f"damaged or incomplete, no entry {text}"
+    return f"damaged or not a valid {kind} file ({type(exc).__name__}: {text or 'no detail'})"
+
+
+GLTF_COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+GLTF_TYPE_SIZE = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+def check_gltf(path: Path) -> None:
+    """AvatarError for a glTF/GLB file whose container or mesh references are broken: bad GLB
+    header or chunks, JSON that is not an object, no meshes, a primitive's POSITION or indices naming
+    a missing accessor, an accessor reading past its buffer view, a view past its buffer."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise AvatarError(f"cannot read the file ({exc.strerror or exc})", path=path) from None
+    binary = None
+    if path.suffix.lower() == ".glb":
+        if len(data) < 20 or data[:4] != b"glTF":
+            raise AvatarError("not a GLB file (no glTF header)", path=path)
+        version, length = struct.unpack_from("<II", data, 4)
+        if version != 2:
+            raise AvatarError(f"GLB version {version}, only version 2 is read", path=path)
+        if length > len(data):
+            raise AvatarError(f"GLB file truncated: {len(data)} of {length} bytes", path=path)
+        chunk_len, chunk_type = struct.unpack_from("<II", data, 12)
+        if chunk_type != 0x4E4F534A or 20 + chunk_len > length:
+            raise AvatarError("GLB file without a whole JSON chunk (damaged)", path=path)
+        text = data[20:20 + chunk_len]
+        rest = 20 + chunk_len
+        if rest + 8 <= length:
+            bin_len, bin_type = struct.unpack_from("<II", data, rest)
+            if bin_type == 0x004E4942:
+                if rest + 8 + bin_len > length:
+                    raise AvatarError("GLB binary chunk truncated", path=path)
+                binary = bin_len
+    else:
+        text = data
+    try:
+        doc = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise AvatarError(f"the glTF JSON is unreadable ({type(exc).__name__})", path=path) from None
+    if not isinstance(doc, dict):
+        raise AvatarError("the glTF JSON is not an object", path=path)
+
+    def items(key: str) -> list:
+        value = doc.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise AvatarError(f"glTF `{key}` must be a list of objects", path=path)
+        return value
+
+    meshes, accessors, views, buffers = (items(k) for k in ("meshes", "accessors", "bufferViews", "buffers"))
+    if not meshes:
+        raise AvatarError("the glTF file has no meshes", path=path)
+
+    def index(value, among: list, where: str, kind: str) -> dict:
+        if not (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(among)):
+            raise AvatarError(f"{where} names {kind} {value!r}, the file has {len(among)}", path=path)
+        return among[value]
+
+    def buffer_length(k: int, buf: dict) -> int:
+        n = buf.get("byteLength")
+        if not (isinstance(n, int) and n >= 0):
+            raise AvatarError(f"glTF buffer {k} has no byteLength", path=path)
+        if "uri" not in buf and binary is not None and n > binary:
+            raise AvatarError(f"glTF buffer {k} is longer than the GLB binary chunk", path=path)
+        return n
+
+    for m, mesh in enumerate(meshes):
+        prims = mesh.get("primitives")
+        if not isinstance(prims, list) or not all(isinstance(q, dict) for q in prims):
+            raise AvatarError(f"glTF mesh {m} has no primitives list", path=path)
+        for q, prim in enumerate(prims):
+            attrs = prim.get("attributes")
+            if not isinstance(attrs, dict) or "POSITION" not in attrs:
+                raise AvatarError(f"glTF mesh {m} primitive {q} has no POSITION attribute", path=path)
+            refs = [attrs["POSITION"]] + ([prim["indices"]] if "indices" in prim else [])
+            for ref in refs:
+                acc = index(ref, accessors, f"glTF mesh {m} primitive {q}", "accessor")
+                count, ctype = acc.get("count"), acc.get("componentType")
+                if not (isinstance(count, int) and 0 <= count <= 10**8) or ctype not in GLTF_COMPONENT_BYTES \
+                        or acc.get("type") not in GLTF_TYPE_SIZE:
+                    raise AvatarError(f"glTF accessor {ref} has a bad count, componentType or type",
+                                      path=path)
+                if "bufferView" not in acc:
+                    continue
+                view = index(acc["bufferView"], views, f"glTF accessor {ref}", "bufferView")
+                buf_k = view.get("buffer")
+                buf = index(buf_k, buffers, f"glTF bufferView {acc['bufferView']}", "buffer")
+                offset, length = view.get("byteOffset", 0), view.get("byteLength")
+                if not (isinstance(offset, int) and isinstance(length, int) and offset >= 0 and length >= 0
+                        and offset + length <= buffer_length(buf_k, buf)):
+                    raise AvatarError(f"glTF bufferView {acc['bufferView']} lies outside its buffer",
+                                      path=path)
+                item = GLTF_COMPONENT_BYTES[ctype] * GLTF_TYPE_SIZE[acc["type"]]
+                stride = view.get("byteStride") or item
+                start = acc.get("byteOffset", 0)
+                if not isinstance(start, int) or not isinstance(stride, int) or (
+                        count and start + (count - 1) * stride + item > length):
+                    raise AvatarError(f"glTF accessor {ref} reads past its bufferView ({count} items)",
+                                      path=path)
 
 
 def _checked_mesh(mesh: trimesh.Trimesh, path: Path) -> tuple[np.ndarray, np.ndarray, dict]:
