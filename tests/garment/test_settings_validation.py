@@ -199,8 +199,9 @@ def test_trajectory_and_memory_limits():
 
 def test_check_scene_resolves_materials_before_meshing(tmp_path):
     scene = Scene.model_validate({"materials": {"default": "no-such-fabric"}})
-    with pytest.raises(MaterialError, match="unknown material"):
+    with pytest.raises(ConfigError, match="no-such-fabric: unknown material") as err:
         check_scene(scene, tmp_path)
+    assert err.value.item == "materials.default"
     bad = flat_material(tmp_path, "areal_density", 1e30)
     scene = Scene.model_validate({"materials": {"pieces": {"front": bad.name}}})
     with pytest.raises(MaterialError, match="areal_density"):

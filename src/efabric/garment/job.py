@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
-from efabric.errors import ConfigError, EfabricError, config_error
+from efabric.errors import ConfigError, EfabricError, MaterialError, config_error
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
 from efabric.garment.dressing import DressingSimulation, final_checks
 from efabric.garment.placement import Placement, grain_frame
@@ -310,9 +310,15 @@ def check_scene(scene: Scene, base: Path | None = None, limits: RunLimits | None
     frames against `limits`, and every material it names (library names or files from `base`)."""
     scene = validated_scene(scene)
     estimate = check_limits(schedule_estimate(scene), limits)
-    resolve_material(scene.materials.default, base)
-    for spec in scene.materials.pieces.values():
-        resolve_material(spec, base)
+    named = [("materials.default", scene.materials.default),
+             *((f"materials.pieces.{k}", v) for k, v in scene.materials.pieces.items())]
+    for item, spec in named:
+        try:
+            resolve_material(spec, base)
+        except MaterialError as err:
+            if err.path is not None:  # a material file: the error names it and its field
+                raise
+            raise ConfigError(f"{spec}: {err.problem}", item=item) from None
     return estimate
 
 
