@@ -159,6 +159,8 @@ def rename_command(
 def plot_command(
     directory: Path = DIR_ARG,
     out: Path = typer.Option(..., "-o", "--out", help="PNG file to write."),
+    indices: bool = typer.Option(False, "--indices", help="Number the outline vertices (corners always, "
+                                 "every k-th elsewhere) and draw the notches, to read seam ranges off."),
     as_json: bool = JSON_OPT,
 ) -> None:
     """Draw the project's pieces (meshes where meshed), grain arrows, seams and belt points as a PNG."""
@@ -171,25 +173,46 @@ def plot_command(
         raise PatternError("the picture is written as PNG: give a .png file", path=out)
     check_output_file(out)
     title = f"{directory.name}: {len(project.pattern.pieces)} pieces, {len(project.seams)} seams"
-    save_pattern_png(out, project.pattern, project.meshes, project.seams, title=title)
+    notches = {}
+    if indices:
+        from efabric.patterns.seam_suggest import project_notches
+
+        notches = {name: points for name, (points, _) in project_notches(project, directory).items()}
+    save_pattern_png(out, project.pattern, project.meshes, project.seams, title=title, indices=indices,
+                     notches=notches)
     data = {"png": str(out), "pieces": len(project.pattern.pieces), "seams": len(project.seams)}
+    if indices:
+        data["notches"] = sum(len(v) for v in notches.values())
     emit(data, as_json, [], files=[out])
 
 
 @seam_app.command("add")
 def seam_add_command(
     directory: Path = DIR_ARG,
-    a: str = typer.Option(..., "--a", help=RANGE_HELP),
-    b: str = typer.Option(..., "--b", help="The range sewn to --a, vertex k to vertex k; same notation."),
+    a: str | None = typer.Option(None, "--a", help=RANGE_HELP),
+    b: str | None = typer.Option(None, "--b", help="The range sewn to --a, vertex k to vertex k; same "
+                                 "notation."),
     name: str = typer.Option("", help="Seam name (default: seam<k>)."),
+    from_file: Path | None = typer.Option(None, "--from", help="Add every seam (and belt line) of a .seam "
+                                          "file whose indices refer to the project's outlines, e.g. one "
+                                          "written by `seam suggest -o` and edited; instead of --a/--b."),
     resample: bool = typer.Option(False, help="Insert points so both ranges have the same vertex count."),
     length_tolerance: float = typer.Option(0.02, help="Relative length difference reported as a warning."),
     as_json: bool = JSON_OPT,
 ) -> None:
-    """Add a seam between two boundary ranges (errors: missing piece, bad range, overlap, unequal counts)."""
+    """Add a seam between two boundary ranges (errors: missing piece, bad range, a range on outline
+    edges another seam uses (two layers at most), unequal counts without --resample)."""
+    from efabric.errors import PatternError
     from efabric.patterns.editing import add_project_seam, edit_project
     from efabric.patterns.seams import parse_range, range_length
 
+    if from_file is not None:
+        if a is not None or b is not None or name:
+            raise PatternError("give --from FILE or --a/--b (and --name), not both")
+        _add_from_file(directory, from_file, resample, length_tolerance, as_json)
+        return
+    if a is None or b is None:
+        raise PatternError("give both --a and --b (or --from FILE)")
     found: list = []
     ra, rb = parse_range(a), parse_range(b)
     project, files = edit_project(directory, lambda p: found.extend(
@@ -208,6 +231,122 @@ def seam_add_command(
     la, lb = data["length_a_m"], data["length_b_m"]
     lines = [f"{seam.name}: {data['vertices']} vertex pairs, {la:.4f} m / {lb:.4f} m"]
     emit(data, as_json, lines + [f"warning: {w}" for w in data["warnings"]], files=files)
+
+
+def _add_from_file(directory: Path, path: Path, resample: bool, length_tolerance: float, as_json: bool
+                   ) -> None:
+    from efabric.patterns.editing import add_project_seams, edit_project, set_project_belt
+    from efabric.patterns.seam_file import read_seam_file
+
+    data = read_seam_file(path)
+    found: list = []
+
+    def change(project) -> None:
+        found.extend(add_project_seams(project, data.seams, resample=resample,
+                                       length_tolerance=length_tolerance))
+        for piece, points in data.belt.items():
+            set_project_belt(project, piece, points)
+
+    project, files = edit_project(directory, change)
+    names = [s.name for s in data.seams]
+    out = {"added": names, "seams": len(project.seams), "belt": {k: list(v) for k, v in data.belt.items()},
+           "warnings": [f"{p.seam}: {p.message}" for p in found]}
+    lines = [f"added {len(names)} seams ({', '.join(names) or 'none'}); the project has {len(project.seams)}"]
+    emit(out, as_json, lines + [f"warning: {w}" for w in out["warnings"]], files=files)
+
+
+@seam_app.command("list")
+def seam_list_command(
+    directory: Path = DIR_ARG,
+    as_json: bool = JSON_OPT,
+) -> None:
+    """List every seam: its two ranges (PIECE:START-END[:rev]), vertex counts and lengths in m, and the
+    belt/sleeve points of each piece."""
+    from efabric.patterns.editing import seam_rows
+    from efabric.patterns.project import load_project
+
+    project = load_project(directory)
+    rows = seam_rows(project)
+    belt = {p.name: list(p.belt_points) for p in project.pattern.pieces if p.belt_points}
+    if as_json:
+        emit({"seams": rows, "belt": belt}, True)
+        return
+
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    table([(r["name"], r["a"], r["b"], f"{num(r['vertices_a'], 'd')} / {num(r['vertices_b'], 'd')}",
+            num(r["length_a_m"], ".4f"), num(r["length_b_m"], ".4f")) for r in rows],
+          ("seam", "a", "b", "vertices", "length a m", "length b m"),
+          right=("vertices", "length a m", "length b m"))
+    lines = [f"{len(rows)} seams"]
+    lines += [f"belt {piece}: {' '.join(map(str, pts))}" for piece, pts in belt.items()]
+    emit({}, False, lines)
+
+
+@seam_app.command("delete")
+def seam_delete_command(
+    directory: Path = DIR_ARG,
+    names: list[str] = typer.Argument(..., help="Seams to remove, by name (`seam list` shows them; an "
+                                      "unnamed seam is #k)."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Remove seams by name (all or none: an unknown name changes nothing)."""
+    from efabric.patterns.editing import delete_project_seams, edit_project
+
+    project, files = edit_project(directory, lambda p: delete_project_seams(p, list(names)))
+    data = {"deleted": list(names), "seams": len(project.seams)}
+    emit(data, as_json, [f"deleted {', '.join(names)}; {len(project.seams)} seams left"], files=files)
+
+
+@seam_app.command("suggest")
+def seam_suggest_command(
+    directory: Path = DIR_ARG,
+    out: Path | None = typer.Option(None, "-o", "--out", help="Write the suggestions as a .seam file to "
+                                    "edit (then `seam add DIR --from FILE --resample`)."),
+    tolerance: float = typer.Option(0.02, help="Relative length difference of two stretches sewn together."),
+    abs_tolerance: float = typer.Option(0.005, help="Or this length difference, m, whichever is larger."),
+    min_length: float = typer.Option(0.025, help="Shortest seam suggested, m."),
+    add: bool = typer.Option(False, "--add", help="Add the suggestions to the project at once (ranges of "
+                             "unequal vertex counts resampled)."),
+    as_json: bool = JSON_OPT,
+) -> None:
+    """Propose seams: stretches between corners of equal length, checked against the grain, piece
+    names (front/back side and shoulder seams, sleeve to armhole, bands) and notches; none on edges
+    the project's seams use. Each comes with a score and its reasons."""
+    from efabric.patterns.project import load_project
+    from efabric.patterns.seam_file import SeamFile, write_seam_file
+    from efabric.patterns.seam_suggest import project_notches, suggest_seams
+    from efabric.patterns.seams import format_range
+
+    check_output_file(out, suffixes=(".seam",))
+    project = load_project(directory)
+    notches = {name: v for name, (_, v) in project_notches(project, directory).items()}
+    found = suggest_seams(project.pattern, project.seams, notches, tolerance=tolerance,
+                          abs_tolerance=abs_tolerance, min_length=min_length)
+    files: list = []
+    if out is not None:
+        comments = {s.seam.name: f"score {s.score:.2f}: {'; '.join(s.reasons)}" for s in found}
+        write_seam_file(out, SeamFile([s.seam for s in found]), comments)
+        files.append(out)
+    if add and found:
+        from efabric.patterns.editing import add_project_seams, edit_project
+
+        _, written = edit_project(directory, lambda p: add_project_seams(p, [s.seam for s in found],
+                                                                         resample=True))
+        files += written
+    rows = [{"name": s.seam.name, "a": format_range(s.seam.a), "b": format_range(s.seam.b),
+             "length_a_m": s.length_a, "length_b_m": s.length_b, "score": round(s.score, 3),
+             "reasons": s.reasons} for s in found]
+    if as_json:
+        emit({"suggestions": rows, "added": bool(add and found)}, True, files=files)
+        return
+    table([(r["name"], r["a"], r["b"], f"{r['length_a_m']:.4f}", f"{r['length_b_m']:.4f}",
+            f"{r['score']:.2f}", "; ".join(r["reasons"])) for r in rows],
+          ("seam", "a", "b", "length a m", "length b m", "score", "reasons"),
+          right=("length a m", "length b m", "score"))
+    emit({}, False, [f"{len(rows)} seams suggested" + ("; added to the project" if add and rows else "")],
+         files=files)
 
 
 @seam_app.command("belt")

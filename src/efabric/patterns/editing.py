@@ -33,6 +33,7 @@ from efabric.patterns.seams import (
     SeamProblem,
     check_seams,
     resample_seam,
+    seam_label,
     set_belt_points,
 )
 
@@ -230,3 +231,48 @@ def mesh_project(project: GarmentProject, min_angle: float = 28.0, edge_length: 
     settings = validated(MeshSettings, min_angle=min_angle, max_area=max_area, edge_length=length)
     project.config = project.config.model_copy(update={"mesh": settings})
     return rows
+
+
+def seam_rows(project: GarmentProject) -> list[dict]:
+    """Every seam of the project: name, both ranges (`PIECE:START-END[:rev]`), vertex counts and
+    lengths in m."""
+    from efabric.patterns.seams import format_range, range_length
+
+    rows = []
+    names = set(project.pattern.names())
+    for k, seam in enumerate(project.seams):
+        row: dict = {"name": seam_label(project.seams, k)}
+        for side, r in (("a", seam.a), ("b", seam.b)):
+            row[side] = format_range(r)
+            if r.piece in names:
+                piece = project.pattern.piece(r.piece)
+                row[f"vertices_{side}"] = len(r.indices(len(piece.outline)))
+                row[f"length_{side}_m"] = range_length(piece, r)
+            else:
+                row[f"vertices_{side}"] = None
+                row[f"length_{side}_m"] = None
+        rows.append(row)
+    return rows
+
+
+def delete_project_seams(project: GarmentProject, names: list[str]) -> None:
+    """Remove the seams of these names (unnamed seams are `#k`); an unknown name raises, naming the
+    known ones, and nothing is removed."""
+    labels = [seam_label(project.seams, k) for k in range(len(project.seams))]
+    unknown = [n for n in names if n not in labels]
+    if unknown:
+        known = ", ".join(labels) if labels else "none"
+        raise PatternError(f"no seam of this name (the project's seams: {known})", item=unknown[0])
+    drop = set(names)
+    project.seams = [s for k, s in enumerate(project.seams) if labels[k] not in drop]
+
+
+def add_project_seams(project: GarmentProject, seams: list[Seam], *, resample: bool = False,
+                      length_tolerance: float = 0.02) -> list[SeamProblem]:
+    """Add several seams (`add_project_seam` each, in order; the first that fails raises and nothing is
+    kept); the warnings of all."""
+    found: list[SeamProblem] = []
+    for s in seams:
+        found += add_project_seam(project, s.a, s.b, s.name, resample=resample,
+                                  length_tolerance=length_tolerance)
+    return found

@@ -37,12 +37,16 @@ def _range(r: BoundaryRange) -> str:
     return f"{_name(r.piece, 'piece name')} {r.start} {r.end} {'+1' if r.direction > 0 else '-1'}"
 
 
-def format_seam_file(data: SeamFile) -> str:
-    """The .seam text: a header comment, one `seam` line per seam, one `belt` line per piece with points."""
+def format_seam_file(data: SeamFile, comments: dict[str, str] | None = None) -> str:
+    """The .seam text: a header comment, one `seam` line per seam (after a `# ...` line where
+    `comments` has one for its name), one `belt` line per piece with points."""
     lines = [HEADER]
     for s in data.seams:
         if s.a.direction not in (1, -1) or s.b.direction not in (1, -1):
             raise FormatError("seam direction must be +1 or -1", item=s.name)
+        note = (comments or {}).get(s.name)
+        if note:
+            lines.append("# " + " ".join(note.split()))
         lines.append(f"seam {_name(s.name, 'seam name')} {_range(s.a)} {_range(s.b)}")
     for piece, points in data.belt.items():
         if points:
@@ -109,6 +113,6 @@ def read_seam_file(path: str | Path) -> SeamFile:
     return parse_seam_file(read_text(path), path)
 
 
-def write_seam_file(path: str | Path, data: SeamFile) -> None:
-    """Write a .seam file (UTF-8)."""
-    write_text(path, format_seam_file(data))
+def write_seam_file(path: str | Path, data: SeamFile, comments: dict[str, str] | None = None) -> None:
+    """Write a .seam file (UTF-8); `comments[seam name]`: a comment line above that seam."""
+    write_text(path, format_seam_file(data, comments))

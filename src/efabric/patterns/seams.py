@@ -53,6 +53,11 @@ def parse_range(text: str) -> BoundaryRange:
     return BoundaryRange(piece, int(m.group(1)), int(m.group(2)), direction)
 
 
+def format_range(r: BoundaryRange) -> str:
+    """`PIECE:START-END`, with `:rev` for a range walked by decreasing index (parse_range's notation)."""
+    return f"{r.piece}:{r.start}-{r.end}{'' if r.direction > 0 else ':rev'}"
+
+
 def range_points(piece: Piece, r: BoundaryRange) -> np.ndarray:
     """Outline points of a range in walking order, (k, 2) m."""
     return piece.outline[r.indices(len(piece.outline))]
@@ -202,11 +207,14 @@ def check_seams(pattern: Pattern, seams: list[Seam], length_tolerance: float = 0
             problems.append(SeamProblem(label, "length", message))
         for side, r, piece in (("a", seam.a, pa), ("b", seam.b, pb)):
             edges = set(range_edges(r, len(piece.outline)))
-            for other, other_edges in edges_used.get(r.piece, []):
+            for other, other_side, other_range, other_edges in edges_used.get(r.piece, []):
                 if edges & other_edges:
-                    message = f"{side} shares outline edges of {r.piece} with {other}"
+                    where = "its own range" if other == label else f"seam {other}"
+                    message = (f"range {side} {format_range(r)} shares outline edges of {r.piece} with "
+                               f"{where} ({other_side} {format_range(other_range)}): one stretch of "
+                               "boundary is sewn to one other layer only (delete or shorten one)")
                     problems.append(SeamProblem(label, "overlap", message))
-            edges_used.setdefault(r.piece, []).append((f"{label}.{side}", edges))
+            edges_used.setdefault(r.piece, []).append((label, side, r, edges))
     for piece in pattern.pieces:
         n = len(piece.outline)
         bad = [i for i in piece.belt_points if not 0 <= i < n]
