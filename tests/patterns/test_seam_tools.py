@@ -18,7 +18,7 @@ from efabric.patterns.plot import label_vertices
 from efabric.patterns.project import load_project
 from efabric.patterns.seam_file import read_seam_file
 from efabric.patterns.seam_suggest import piece_role, project_notches, suggest_seams
-from efabric.patterns.seams import BoundaryRange, Seam, check_seams, parse_range
+from efabric.patterns.seams import BoundaryRange, Seam, check_seams, parse_range, range_length
 
 KSONS = "ksons-astm-parser"
 
@@ -154,7 +154,7 @@ def _real_project(real_data: Path, tmp_path: Path, file: str):
     return folder, project
 
 
-@pytest.mark.parametrize("file", ["WM SLIM TANK.DXF", "MEN CLASSIC TEE.DXF"])
+@pytest.mark.parametrize("file", ["WM SLIM TANK.DXF", "MEN CLASSIC TEE.DXF", "GMH1006F18_ASTM.DXF"])
 def test_suggest_side_and_shoulder_seams_of_real_gerber_files(real_data, tmp_path, file):
     folder, project = _real_project(real_data, tmp_path, file)
     notches = {k: v for k, (_, v) in project_notches(project, folder).items()}
@@ -191,6 +191,10 @@ def test_suggest_side_and_shoulder_seams_of_real_gerber_files(real_data, tmp_pat
     assert all(not (s.a.piece == s.b.piece and set(s.a.indices(99999)) & set(s.b.indices(99999)))
                for s in seams)
     assert not [p for p in check_seams(pattern, seams) if p.kind == "overlap"]
+    for s in seams:  # a band's long edges are folded, not sewn to each other
+        piece = pattern.piece(s.a.piece)
+        if s.a.piece == s.b.piece and piece_role(piece.name) not in ("sleeve", "leg"):
+            assert range_length(piece, s.a) <= 1.5 * np.ptp(piece.outline, axis=0).min()
 
 
 def test_seam_list_delete_round_trip(bundled, tmp_path, capsys):

@@ -150,6 +150,19 @@ def _is_band(piece: Piece) -> bool:
     return piece_role(piece.name) == "band" or (w > 0 and h / w >= BAND_ASPECT)
 
 
+def _may_close(piece: Piece, sa: Stretch, sb: Stretch) -> bool:
+    """Whether two stretches of one piece may be sewn to each other: a sleeve's or leg's sides (the
+    underarm, the inseam) or a band's two short ends; a body piece's halves mirror each other, and
+    a band's long edges are folded, not sewn."""
+    role = piece_role(piece.name)
+    if role in ("sleeve", "leg"):
+        return True
+    if role == "band" or _is_band(piece):
+        short = float(min(np.ptp(piece.outline, axis=0)))
+        return max(sa.length, sb.length) <= 1.5 * short
+    return False
+
+
 def _reversed(s: Stretch) -> tuple[float, float]:
     """(along, across) of a stretch walked end -> start."""
     return -s.along, -s.across
@@ -250,9 +263,8 @@ def _candidates(pattern: Pattern, stretches: list[Stretch], tolerance: float, ab
             if gap > allowed:
                 continue
             roles = (piece_role(sa.piece), piece_role(sb.piece))
-            if sa.piece == sb.piece and roles[0] not in ("sleeve", "band", "leg") \
-                    and not _is_band(pattern.piece(sa.piece)):
-                continue  # a body piece is not sewn to itself (its two halves mirror each other)
+            if sa.piece == sb.piece and not _may_close(pattern.piece(sa.piece), sa, sb):
+                continue
             if _refusal(sa, sb, "sleeve" in roles):
                 continue
             out[(i, j)] = (gap, allowed)
