@@ -13,12 +13,20 @@ import pytest
 
 from efabric.cli.main import main
 from efabric.patterns.editing import import_project
+from efabric.patterns.pieces import Pattern
 from efabric.patterns.pipeline import bundled_garment_files, read_pattern_file
 from efabric.patterns.plot import label_vertices
-from efabric.patterns.project import load_project
+from efabric.patterns.project import load_project, save_project
 from efabric.patterns.seam_file import read_seam_file
 from efabric.patterns.seam_suggest import piece_role, project_notches, suggest_seams
-from efabric.patterns.seams import BoundaryRange, Seam, check_seams, parse_range, range_length
+from efabric.patterns.seams import (
+    BoundaryRange,
+    Seam,
+    check_seams,
+    insert_points,
+    parse_range,
+    range_length,
+)
 
 KSONS = "ksons-astm-parser"
 
@@ -312,3 +320,47 @@ def test_plot_indices_notches_of_a_real_file(real_data, tmp_path, capsys):
     code, out, err = run(capsys, "pattern", "plot", folder, "-o", tmp_path / "t.png", "--indices", "--json")
     assert code == 0, err
     assert json.loads(out)["notches"] == sum(len(v) for _, v in notches.values())
+
+
+def _ends_xy(pattern, seam: Seam) -> np.ndarray:
+    return np.array([pattern.piece(r.piece).outline[i] for r in (seam.a, seam.b) for i in (r.start, r.end)])
+
+
+def _add_all_and_check(folder: Path, capsys) -> None:
+    before = load_project(folder)
+    notches = {k: v for k, (_, v) in project_notches(before, folder).items()}
+    found = suggest_seams(before.pattern, before.seams, notches)
+    code, out, err = run(capsys, "seam", "suggest", folder, "--add", "--json")
+    assert code == 0, err
+    assert json.loads(out)["added"]
+    after = load_project(folder)
+    assert [s.name for s in after.seams] == [s.seam.name for s in found]
+    for s, t in zip(found, after.seams, strict=True):  # resampling kept every seam on its points
+        assert np.allclose(_ends_xy(before.pattern, s.seam), _ends_xy(after.pattern, t), atol=1e-12)
+        assert range_length(after.pattern.piece(t.a.piece), t.a) == pytest.approx(s.length_a, rel=1e-9)
+    kinds = {p.kind for p in check_seams(after.pattern, after.seams, 0.05)}
+    assert not kinds & {"count", "overlap", "range", "missing", "length"}
+
+
+def test_suggest_add_resamples_every_seam_onto_its_points(tmp_path, capsys):
+    folder = tmp_path / "skirt"
+    code, _, err = run(capsys, "pattern", "import", bundled_garment_files("skirt")[0], "-o", folder)
+    assert code == 0, err
+    project = load_project(folder)
+    band = project.pattern.piece("waistband")
+    per_edge = np.zeros(len(band.outline), dtype=int)
+    per_edge[: band.corners[2]] = 1  # the band's lower edge twice as dense as the skirt's waist
+    denser, _ = insert_points(band, per_edge)
+    project.pattern = Pattern([denser if p.name == "waistband" else p for p in project.pattern.pieces],
+                              project.pattern.source, project.pattern.units)
+    save_project(folder, project)
+    counts = [(len(s.seam.a.indices(len(project.pattern.piece(s.seam.a.piece).outline))),
+               len(s.seam.b.indices(len(project.pattern.piece(s.seam.b.piece).outline))))
+              for s in suggest_seams(project.pattern)]
+    assert sum(a != b for a, b in counts) == 2  # both waist seams, on the one band
+    _add_all_and_check(folder, capsys)
+
+
+def test_suggest_add_on_a_real_tee(real_data, tmp_path, capsys):
+    folder, _ = _real_project(real_data, tmp_path, "MEN CLASSIC TEE.DXF")
+    _add_all_and_check(folder, capsys)

@@ -269,10 +269,33 @@ def delete_project_seams(project: GarmentProject, names: list[str]) -> None:
 
 def add_project_seams(project: GarmentProject, seams: list[Seam], *, resample: bool = False,
                       length_tolerance: float = 0.02) -> list[SeamProblem]:
-    """Add several seams (`add_project_seam` each, in order; the first that fails raises and nothing is
-    kept); the warnings of all."""
-    found: list[SeamProblem] = []
-    for s in seams:
-        found += add_project_seam(project, s.a, s.b, s.name, resample=resample,
-                                  length_tolerance=length_tolerance)
-    return found
+    """Add several seams at once, all or none (the checks of `add_project_seam` on all of them
+    together); with `resample`, each new seam is resampled in turn and every seam renumbered, so
+    the indices of all refer to the outlines as they were. The warnings (lengths) of the new seams."""
+    start = len(project.seams)
+    names = {s.name for s in project.seams}
+    new = []
+    for k, s in enumerate(seams):
+        seam = Seam(s.a, s.b, s.name or f"seam{start + k}")
+        if seam.name in names:
+            raise PatternError("a seam of this name exists already", item=seam.name)
+        names.add(seam.name)
+        new.append(seam)
+    every = [*project.seams, *new]
+    labels = {s.name for s in new}
+    problems = [p for p in check_seams(project.pattern, every, length_tolerance) if p.seam in labels]
+    fatal = [p for p in problems
+             if p.kind in ("missing", "range", "overlap") or (p.kind == "count" and not resample)]
+    if fatal:
+        hint = " (use --resample)" if fatal[0].kind == "count" else ""
+        raise PatternError(fatal[0].message + hint, item=f"seam {fatal[0].seam}")
+    pattern = project.pattern
+    if resample:
+        for k in range(start, len(every)):
+            resampled, every = resample_seam(pattern, every, k)
+            for piece in resampled.pieces:
+                if piece is not next(p for p in pattern.pieces if p.name == piece.name):
+                    project.meshes.pop(piece.name, None)
+            pattern = resampled
+    project.pattern, project.seams = pattern, every
+    return [p for p in check_seams(pattern, every, length_tolerance) if p.seam in labels]
