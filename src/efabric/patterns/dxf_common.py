@@ -105,7 +105,11 @@ def entity_points(entity, tol: float, limit: float = math.inf) -> list:
         if pts[0] is None:
             return []
         _bounded(pts, limit)
-        for part in entity.virtual_entities():
+        with np.errstate(all="ignore"):  # a huge bulge overflows to inf, refused below
+            parts = list(itertools.islice(entity.virtual_entities(), MAX_CURVE_POINTS + 1))
+        if len(parts) > MAX_CURVE_POINTS:
+            raise PatternError(f"the polyline has more than {MAX_CURVE_POINTS} segments")
+        for part in parts:
             seg = entity_points(part, tol, limit)
             if not seg:
                 continue

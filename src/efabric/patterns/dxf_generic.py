@@ -42,28 +42,48 @@ def file_units(doc, path: str | Path, units: str | None) -> str:
 
 
 MAX_BLOCK_DEPTH = 16  # block references inside block references, at most
-MAX_ENTITIES = 200_000  # curve entities after expanding block references, at most
+MAX_ENTITIES = 50_000  # curve entities after expanding block references, at most
+MAX_LOOPS = 10_000  # closed contours, at most
 
 
-def curve_entities(entities, depth: int = 0, inside: tuple[str, ...] = (), count: list | None = None):
-    """The curve entities among `entities`, block references expanded into their placed content.
+def expanded_curves(doc, layout, path: str | Path) -> int:
+    """How many curve entities the layout holds once its block references are expanded, counted
+    from the block definitions before expanding anything; PatternError for a block that inserts
+    itself (directly or through others) or nesting deeper than MAX_BLOCK_DEPTH."""
+    memo: dict[str, int] = {}
 
-    A block that inserts itself (directly or through others), nesting deeper than MAX_BLOCK_DEPTH
-    and more than MAX_ENTITIES curves in all are refused (PatternError)."""
-    count = [0] if count is None else count
+    def count(entities, inside: tuple[str, ...]) -> int:
+        total = 0
+        for e in entities:
+            kind = e.dxftype()
+            if kind in CURVE_TYPES:
+                total += 1
+            elif kind == "INSERT":
+                name = str(e.dxf.get("name", ""))
+                if name in inside:
+                    chain = " -> ".join((*inside[inside.index(name):], name))
+                    raise PatternError(f"recursive block reference: {chain}", path=path)
+                if len(inside) >= MAX_BLOCK_DEPTH:
+                    raise PatternError(f"block references nested deeper than {MAX_BLOCK_DEPTH} ({name})",
+                                       path=path)
+                if name not in memo:
+                    block = doc.blocks.get(name)
+                    memo[name] = 0 if block is None else count(block, (*inside, name))
+                total += memo[name]
+            if total > MAX_ENTITIES:
+                break
+        return total
+
+    return count(layout, ())
+
+
+def curve_entities(entities, depth: int = 0):
+    """The curve entities among `entities`, block references expanded into their placed content
+    (check their number first with `expanded_curves`)."""
     for e in entities:
-        if e.dxftype() == "INSERT":
-            name = str(e.dxf.get("name", ""))
-            if name in inside:
-                chain = " -> ".join((*inside[inside.index(name):], name))
-                raise PatternError(f"recursive block reference: {chain}")
-            if depth >= MAX_BLOCK_DEPTH:
-                raise PatternError(f"block references nested deeper than {MAX_BLOCK_DEPTH} ({name})")
-            yield from curve_entities(e.virtual_entities(), depth + 1, (*inside, name), count)
+        if e.dxftype() == "INSERT" and depth < MAX_BLOCK_DEPTH:
+            yield from curve_entities(e.virtual_entities(), depth + 1)
         elif e.dxftype() in CURVE_TYPES:
-            count[0] += 1
-            if count[0] > MAX_ENTITIES:
-                raise PatternError(f"more than {MAX_ENTITIES} curves (after expanding block references)")
             yield e
 
 
@@ -72,9 +92,13 @@ def nest(loops: list[np.ndarray]) -> list[tuple[np.ndarray, list[np.ndarray]]]:
     smallest loop enclosing it; loops inside an even number (0, 2, ...) are outlines."""
     order = sorted(range(len(loops)), key=lambda k: -abs(polygon_area(loops[k])))
     loops = [loops[k] for k in order]
-    parents: list[list[int]] = [
-        [j for j in range(k) if point_in_polygon(loops[k][0], loops[j])] for k in range(len(loops))
-    ]
+    lo = np.array([q.min(axis=0) for q in loops]).reshape(-1, 2)
+    hi = np.array([q.max(axis=0) for q in loops]).reshape(-1, 2)
+    parents: list[list[int]] = []
+    for k in range(len(loops)):
+        q = loops[k][0]
+        boxed = np.flatnonzero(np.all(lo[:k] <= q, axis=1) & np.all(q <= hi[:k], axis=1))
+        parents.append([int(j) for j in boxed if point_in_polygon(q, loops[j])])
     outlines = {k: [] for k in range(len(loops)) if len(parents[k]) % 2 == 0}
     for k, ps in enumerate(parents):
         if len(ps) % 2 == 1:
@@ -88,6 +112,9 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
     scale = unit_scale(unit, path)
     curves: list[Curve] = []
     try:
+        found = expanded_curves(doc, doc.modelspace(), path)
+        if found > MAX_ENTITIES:
+            raise PatternError(f"more than {MAX_ENTITIES} curves (after expanding block references)")
         for e in curve_entities(doc.modelspace()):
             curves.append(flatten(e, scale, chord_tolerance))
     except PatternError as exc:
@@ -99,6 +126,8 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
             "no curves (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, POLYLINE) in the model space", path=path
         )
     loops, chains = chain_curves(curves, chord_tolerance, path)
+    if len(loops) > MAX_LOOPS:
+        raise PatternError(f"{len(loops)} closed contours, more than {MAX_LOOPS}", path=path)
     groups = nest(drop_duplicate_loops(loops, chord_tolerance, path))
     marks = host_open_chains(groups, chains, chord_tolerance)
     names = piece_names(groups, texts(doc.modelspace(), scale), Path(path).stem)
