@@ -271,24 +271,6 @@ def _candidates(pattern: Pattern, stretches: list[Stretch], tolerance: float, ab
     return out
 
 
-def _follows(stretches: list[Stretch], first: tuple[int, int], second: tuple[int, int]) -> int | None:
-    """The A-side corner where `second` continues `first` on both pieces (first's a end is second's
-    a start, second's b end is first's b start), or None."""
-    a1, b1 = stretches[first[0]], stretches[first[1]]
-    a2, b2 = stretches[second[0]], stretches[second[1]]
-    if a1.piece == a2.piece and b1.piece == b2.piece and a1.end == a2.start and b2.end == b1.start:
-        return a1.end
-    return None
-
-
-def _flat(pattern: Pattern, stretches: list[Stretch], first: tuple[int, int], second: tuple[int, int]
-          ) -> bool:
-    a1, b1 = stretches[first[0]], stretches[first[1]]
-    angle_a = interior_angles(pattern.piece(a1.piece).outline)[a1.end]
-    angle_b = interior_angles(pattern.piece(b1.piece).outline)[b1.start]
-    return bool(angle_a + angle_b >= FLAT_ANGLE)
-
-
 def suggest_seams(
     pattern: Pattern,
     existing: list[Seam] | tuple[Seam, ...] = (),
@@ -314,14 +296,22 @@ def suggest_seams(
         walked[(j, i)] = gl
 
     # chains: a candidate continued on both pieces through corners where the seam may lie flat
-    def nexts(pair):
-        return [q for q in walked if _follows(stretches, pair, q) is not None and _flat(pattern, stretches,
-                                                                                        pair, q)]
+    angles = {piece.name: interior_angles(piece.outline) for piece in pattern.pieces}
+    starting: dict[tuple, list[tuple[int, int]]] = {}  # (a piece, a start, b piece, b end) -> pairs
+    for pair in walked:
+        sa, sb = stretches[pair[0]], stretches[pair[1]]
+        starting.setdefault((sa.piece, sa.start, sb.piece, sb.end), []).append(pair)
 
+    def nexts(pair):
+        sa, sb = stretches[pair[0]], stretches[pair[1]]
+        if angles[sa.piece][sa.end] + angles[sb.piece][sb.start] < FLAT_ANGLE:
+            return []
+        return starting.get((sa.piece, sa.end, sb.piece, sb.start), [])
+
+    followed = {q for pair in walked for q in nexts(pair)}
     chains: dict[tuple, list[tuple[int, int]]] = {}
     for pair in walked:
-        if any(_follows(stretches, q, pair) is not None and _flat(pattern, stretches, q, pair)
-               for q in walked):
+        if pair in followed:
             continue  # not the start of a chain
         chain = [pair]
         while True:
