@@ -94,6 +94,9 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise AvatarError(f"no triangles in the {kind} file", path=path)
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise AvatarError(f"vertices must have three coordinates, the {kind} file gives "
+                          f"{v.shape[1] if v.ndim == 2 else 'none'}", path=path)
     bad = ~np.all(np.isfinite(v), axis=1)
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
@@ -109,6 +112,8 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
         mesh.process()
     except Exception as exc:
         raise AvatarError(f"cannot use the {kind} mesh: {_reason(exc, kind)}", path=path) from None
+    if len(mesh.faces) == 0:
+        raise AvatarError(f"no triangles in the {kind} file", path=path)
     return mesh
 
 
