@@ -34,8 +34,7 @@ RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed aro
 # state, forces, three block-sparse Jacobians (about 20 3x3 blocks a row: membrane neighbours and
 # bending patches), the direct solver's fill and the collision structures; per avatar triangle its
 # mesh, normals and BVH. Measured: peak RSS 341 MB at 287 vertices, 504 MB at 5,826, 739 MB at
-# 13,043 (skirt on
-# the 18,136-triangle default avatar), 28-31 kB a vertex.
+# 13,043 (skirt on the 18,136-triangle default avatar), 28-31 kB a vertex.
 BYTES_PER_VERTEX = 30_000
 BYTES_PER_AVATAR_TRIANGLE = 600
 BASE_BYTES = 320_000_000  # the interpreter, numpy, scipy, Numba and their caches
