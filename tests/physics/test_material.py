@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from efabric.errors import MaterialError
 from efabric.lab.library import fabric_from_dict, library, resolve_fabric, resolve_material
-from efabric.physics.material import Material
+from efabric.physics.material import BOUNDS, Material
 
 BASE = dict(areal_density=0.2, thickness=5e-4, stretch_warp=900.0, stretch_weft=400.0, shear=30.0,
             poisson_warp_weft=0.25, bending_warp=2e-6, bending_weft=1e-6, bending_bias=1.5e-6)
@@ -35,11 +35,14 @@ def test_kes_derived_curves_reach_500_gf_per_cm_at_emt():
     assert wool.curve_warp.slope(0.0) == pytest.approx(wool.stretch_warp, rel=1e-4)
 
 
-positive = st.floats(1e-6, 1e4, allow_nan=False)
+def in_bounds(key: str):
+    """Floats within the material's physical bounds (physics/material.py BOUNDS), 1e-6..1e4 at most."""
+    low, high = BOUNDS[key]
+    return st.floats(max(low, 1e-6), min(high, 1e4), allow_nan=False)
 
 
 @settings(max_examples=40, deadline=None)
-@given(values=st.fixed_dictionaries({k: positive for k in BASE if k != "poisson_warp_weft"}),
+@given(values=st.fixed_dictionaries({k: in_bounds(k) for k in BASE if k != "poisson_warp_weft"}),
        nu=st.floats(0.0, 0.45), points=st.lists(st.floats(-1e3, 1e3), min_size=2, max_size=6))
 def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
     data = {**values, "poisson_warp_weft": nu, "name": "x", "source": "s",
@@ -58,6 +61,8 @@ def test_round_trip_through_toml(tmp_path_factory, values, nu, points):
     ({"stiffness": 3.0}, "stiffness"),
     ({"shear": "soft"}, "shear"),
     ({"shear": -1.0}, "shear"),
+    ({"areal_density": 1e30}, "areal_density"),
+    ({"damping_strain": float("inf")}, "damping_strain"),
     ({"curve_warp": {"strain": [0, 0.1], "force": [0, 1]}}, "curve_warp"),
     ({"curve_warp": {"strain": [0.1, 0.0], "stress": [0, 1]}}, "curve_warp"),
     ({"moment_bias": {"curvature": [0, 1], "moment": ["a", 1]}}, "moment_bias"),
