@@ -140,6 +140,8 @@ WEIRD = ["nan", "inf", "-inf", "1e300", "-1e300", "0", "-1", "x", "", "1e-300", 
 def mutate_obj(lines: list[str], rng: random.Random) -> list[str]:
     lines = list(lines)
     for _ in range(rng.randint(1, 5)):
+        if len(lines) < 2:
+            break
         k = rng.randrange(len(lines))
         op = rng.random()
         words = lines[k].split()
@@ -166,6 +168,8 @@ def mutate_obj(lines: list[str], rng: random.Random) -> list[str]:
 def mutate_bytes(data: bytes, rng: random.Random) -> bytes:
     b = bytearray(data)
     for _ in range(rng.randint(1, 8)):
+        if len(b) < 2:
+            break
         k = rng.randrange(len(b))
         op = rng.random()
         if op < 0.55:
@@ -178,7 +182,7 @@ def mutate_bytes(data: bytes, rng: random.Random) -> bytes:
             b[k:k + 4] = rng.choice([b"\xff\xff\xff\x7f", b"\x00\x00\xc0\x7f", b"\x00\x00\x80\x7f",
                                      b"\0\0\0\0"])
     if rng.random() < 0.1:
-        b = b[: rng.randrange(len(b))]
+        b = b[: rng.randrange(1, len(b))] if len(b) > 1 else b
     return bytes(b)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 import random
 import sys
 import time
@@ -28,9 +29,11 @@ from efabric.patterns.pipeline import bundled_garment_files
 from efabric.patterns.regularise import regularise, regularise_pattern
 
 SKIRT = bundled_garment_files("skirt")[0]
+# EFABRIC_FUZZ_SCALE=10 runs ten times the cases (the campaign in docs/reliability.md)
+SCALE = int(os.environ.get("EFABRIC_FUZZ_SCALE", "1"))
 CASE_SECONDS = 5.0  # each fuzz case must finish within this
-DXF_CASES = 240
-GARMENTCODE_CASES = 160  # per source specification
+DXF_CASES = 160 * SCALE  # per source file
+GARMENTCODE_CASES = 160 * SCALE  # per source specification
 
 
 # --------------------------------------------------------------------------------------------------
@@ -415,6 +418,8 @@ def mutate_dxf_lines(lines: list[str], rng: random.Random) -> list[str]:
     """One to four random edits of a DXF's group-code/value lines."""
     lines = list(lines)
     for _ in range(rng.randint(1, 4)):
+        if len(lines) < 2:
+            break
         k = rng.randrange(len(lines))
         op = rng.random()
         if op < 0.45:  # a value line: weird number
@@ -438,6 +443,8 @@ def mutate_dxf_lines(lines: list[str], rng: random.Random) -> list[str]:
 def mutate_bytes(data: bytes, rng: random.Random) -> bytes:
     b = bytearray(data)
     for _ in range(rng.randint(1, 8)):
+        if len(b) < 2:
+            break
         k = rng.randrange(len(b))
         op = rng.random()
         if op < 0.5:
@@ -472,21 +479,84 @@ def run_case(fn) -> str:
     return outcome
 
 
-def test_fuzz_dxf_skirt(tmp_path):
-    """Seeded mutations of the bundled skirt DXF: a finite pattern (regularised too) or a PatternError."""
-    lines = SKIRT.read_text(encoding="utf-8", errors="replace").splitlines()
-    data = SKIRT.read_bytes()
-    rng = random.Random(20)
+NUMERIC_CODES = {"10", "20", "11", "21", "40", "41", "42", "50", "51", "70", "90"}
+PARSEABLE = ["nan", "inf", "-inf", "1e300", "-1e300", "1e-300", "0", "-1", "-1e6", "1e6", "1e9", "0.0001",
+             "360", "-360", "1e20", "3"]
+INTEGERS = ["0", "1", "-1", "7", "99999", "2147483647", "128"]
+CURVE_NAMES = ("LWPOLYLINE", "POLYLINE", "LINE", "ARC", "CIRCLE", "SPLINE")
+
+
+def mutate_dxf_values(lines: list[str], rng: random.Random) -> list[str]:
+    """One to three numbers of entities (coordinates, radii, bulges, angles, flags, counts) set to
+    values that still parse, or a whole entity copied (a contour drawn twice)."""
+    lines = list(lines)
+    numeric = [k for k in range(0, len(lines) - 1, 2) if lines[k].strip() in NUMERIC_CODES]
+    for _ in range(rng.randint(1, 3)):
+        if rng.random() < 0.8 and numeric:
+            k = rng.choice(numeric) + 1
+            integer = lines[k - 1].strip() in ("70", "90")
+            lines[k] = rng.choice(INTEGERS if integer else PARSEABLE)
+        else:
+            starts = [k for k in range(0, len(lines) - 1, 2) if lines[k].strip() == "0"
+                      and lines[k + 1].strip() in CURVE_NAMES]
+            if starts:
+                a = rng.choice(starts)
+                b = next((k for k in range(a + 2, len(lines) - 1, 2) if lines[k].strip() == "0"
+                          and lines[k + 1].strip() not in ("VERTEX", "SEQEND")), len(lines))
+                lines[b:b] = lines[a:b]
+    return lines
+
+
+def generic_dxf(path: Path) -> Path:
+    """A generic CAD DXF: a polyline with bulges and a hole, LINE/ARC chains, a circle, an ellipse,
+    a spline, a block reference and a text label."""
+    doc = new_doc()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0, 0, 0, 0.3), (300, 0), (300, 400, 0, 0, -0.2), (0, 400)], format="xyseb",
+                       close=True)
+    msp.add_circle((150, 200), 30)
+    msp.add_text("FRONT", dxfattribs={"insert": (100, 100)})
+    msp.add_line((400, 0), (600, 0))
+    msp.add_arc((600, 100), 100, -90, 90)
+    msp.add_line((600, 200), (400, 200))
+    msp.add_line((400, 200), (400, 0))
+    msp.add_ellipse((900, 200), major_axis=(150, 0), ratio=0.5)
+    msp.add_spline([(1200, 0), (1400, 100), (1300, 300), (1200, 0)])
+    block = doc.blocks.new("PIECE")
+    square(block, 80)
+    msp.add_blockref("PIECE", (0, 600))
+    doc.saveas(path)
+    return path
+
+
+@pytest.mark.parametrize("source", ["skirt", "generic", "jblockcreator"])
+def test_fuzz_dxf(tmp_path, request, source):
+    """Seeded mutations of a DXF (the bundled AAMA skirt, a generic CAD file made here, a real
+    jblockcreator export): a finite pattern (regularised too) or a PatternError."""
+    if source == "skirt":
+        original = SKIRT
+    elif source == "generic":
+        original = generic_dxf(tmp_path / "generic.dxf")
+    else:
+        original = request.getfixturevalue("real_data") / "jblockcreator" / "Skirt_Front_Block.dxf"
+        if not original.is_file():
+            pytest.skip(f"{original} is not present")
+    assert read_dxf(original, units="mm").pieces
+    lines = original.read_text(encoding="utf-8", errors="replace").splitlines()
+    data = original.read_bytes()
+    rng = random.Random(source)
     outcomes = {"ok": 0, "refused": 0}
     for case in range(DXF_CASES):
         path = tmp_path / f"case{case % 4}.dxf"
         if case % 4 == 3:
             path.write_bytes(mutate_bytes(data, rng))
-        else:
+        elif case % 4 == 0:
             path.write_text("\n".join(mutate_dxf_lines(lines, rng)) + "\n", encoding="utf-8")
+        else:
+            path.write_text("\n".join(mutate_dxf_values(lines, rng)) + "\n", encoding="utf-8")
 
         def read(path=path, case=case):
-            pattern = read_dxf(path)
+            pattern = read_dxf(path, units="mm")
             check_pattern(pattern)
             if case % 2 == 0:
                 result, _ = regularise_pattern(pattern, [], spacing=0.02)

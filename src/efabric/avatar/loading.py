@@ -63,8 +63,8 @@ def load_avatar(
     avatar = Avatar(vertices, faces, source=str(path), info=info)
     try:
         avatar.landmarks, avatar.sections = detect_landmarks(vertices, faces)
-    except ValueError as exc:
-        info["landmarks_error"] = str(exc)
+    except (ValueError, IndexError) as exc:  # landmarks are optional: a body without them still loads
+        info["landmarks_error"] = f"{type(exc).__name__}: {exc}" if isinstance(exc, IndexError) else str(exc)
     return avatar
 
 

@@ -18,6 +18,7 @@ import numpy as np
 from efabric.errors import PatternError
 from efabric.patterns.dxf_common import (
     CURVE_TYPES,
+    MAX_COORDINATE_M,
     UNIT_SCALE,
     Curve,
     chain_junctions,
@@ -27,6 +28,7 @@ from efabric.patterns.dxf_common import (
     counter_clockwise,
     drop_duplicate_loops,
     flatten,
+    layer_of,
     snap_indices,
     unit_scale,
 )
@@ -46,7 +48,7 @@ def text_fields(entities) -> dict[str, str]:
     for e in entities:
         if e.dxftype() != "TEXT":
             continue
-        m = _KEY_VALUE.match(e.dxf.text)
+        m = _KEY_VALUE.match(str(e.dxf.get("text", "")))
         if m:
             out.setdefault(m.group(1).lower().replace("_", " "), m.group(2))
     return out
@@ -69,7 +71,7 @@ def piece_blocks(doc) -> list[PieceBlock]:
         if block.name.startswith("*"):
             continue
         texts = text_fields(block)
-        if "piece name" not in texts and not any(e.dxf.layer == "1" and e.dxftype() != "TEXT" for e in block):
+        if "piece name" not in texts and not any(layer_of(e) == "1" and e.dxftype() != "TEXT" for e in block):
             continue
         base, _, suffix = block.name.rpartition("_")
         name = texts.get("piece name") or base or block.name
@@ -121,18 +123,21 @@ def _quantity(text: str | None) -> int:
 
 
 def _points(block, layers: set[str], scale: float) -> np.ndarray:
-    pts = [
+    pts = np.array([
         (e.dxf.location.x, e.dxf.location.y)
         for e in block
-        if e.dxftype() == "POINT" and e.dxf.layer in layers
-    ]
-    return np.array(pts, dtype=float).reshape(-1, 2) * scale
+        if e.dxftype() == "POINT" and layer_of(e) in layers
+    ], dtype=float).reshape(-1, 2) * scale
+    if not np.all(np.isfinite(pts)) or np.abs(pts).max(initial=0.0) > MAX_COORDINATE_M:
+        raise PatternError(f"a POINT on layer {'/'.join(sorted(layers))} has a non-finite or far-off"
+                           " location", item=f"block {block.name}")
+    return pts
 
 
 def _curves(block, layer: str, scale: float, tol: float, path, item: str) -> list[Curve]:
     out = []
     for e in block:
-        if e.dxf.layer == layer and e.dxftype() in CURVE_TYPES:
+        if layer_of(e) == layer and e.dxftype() in CURVE_TYPES:
             try:
                 out.append(flatten(e, scale, tol))
             except PatternError as exc:
@@ -163,9 +168,9 @@ def _line_names(block, lines: list[Curve], scale: float, tol: float) -> tuple[st
     Grade-rule numbers (`# 5`) are not names.
     """
     labels = [
-        (np.array([e.dxf.insert.x, e.dxf.insert.y]) * scale, " ".join(str(e.dxf.text).split()))
+        (np.array([e.dxf.insert.x, e.dxf.insert.y]) * scale, " ".join(str(e.dxf.get("text", "")).split()))
         for e in block
-        if e.dxftype() == "TEXT" and e.dxf.layer == "8" and not _GRADE_RULE.match(str(e.dxf.text))
+        if e.dxftype() == "TEXT" and layer_of(e) == "8" and not _GRADE_RULE.match(str(e.dxf.get("text", "")))
     ]
     names = []
     for line in lines:

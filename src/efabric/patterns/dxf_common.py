@@ -58,9 +58,14 @@ def unit_scale(units: str, path: str | Path) -> float:
         ) from None
 
 
+def layer_of(entity) -> str:
+    """An entity's layer name ("0" when a damaged file gives none)."""
+    return str(entity.dxf.get("layer", "0"))
+
+
 def entity_label(entity) -> str:
     """`LINE #1F on layer 1`: how messages name an entity."""
-    return f"{entity.dxftype()} #{entity.dxf.handle} on layer {entity.dxf.layer}"
+    return f"{entity.dxftype()} #{entity.dxf.get('handle', '?')} on layer {layer_of(entity)}"
 
 
 def entity_points(entity, tol: float, limit: float = math.inf) -> list:
@@ -162,7 +167,7 @@ def flatten(entity, scale: float, chord_tolerance: float) -> Curve:
     closed = closed or entity.dxftype() == "CIRCLE" or (len(pts) > 2 and _same(pts[0], pts[-1], 0.0))
     if closed and len(pts) > 1 and _same(pts[0], pts[-1], 0.0):
         pts = pts[:-1]
-    return Curve(pts, closed, label, str(entity.dxf.get("layer", "")))
+    return Curve(pts, closed, label, layer_of(entity))
 
 
 def _same(a: np.ndarray, b: np.ndarray, tol: float) -> bool:

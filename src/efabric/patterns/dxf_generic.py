@@ -154,7 +154,7 @@ def texts(layout, scale: float) -> list[tuple[np.ndarray, str]]:
     """(insertion point in metres, one-line text) of the TEXT and MTEXT entities of a layout."""
     out = []
     for e in layout.query("TEXT MTEXT"):
-        text = e.plain_text() if e.dxftype() == "MTEXT" else e.dxf.text
+        text = e.plain_text() if e.dxftype() == "MTEXT" else e.dxf.get("text", "")
         line = " ".join(str(text).split())
         if line:
             out.append((np.array([e.dxf.insert.x, e.dxf.insert.y]) * scale, line))
