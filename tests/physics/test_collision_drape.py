@@ -105,3 +105,18 @@ def test_resting_contact_on_a_moving_body_is_held_whatever_the_round_off(normal_
     cons = VertexConstraints.free(1)
     col.begin_step(x, np.array([[0.0, 0.0, 1.5]]) + normal_speed * n, DT, cons)
     assert np.allclose(cons.projection[0], np.eye(3) - np.outer(n, n)) == held
+
+
+@pytest.mark.parametrize(("normal_speed", "held"),
+                         [(-1e-3, True), (-1e-15, True), (0.0, False), (1e-3, False)])
+def test_on_a_still_body_only_an_approaching_contact_is_held_without_gravity(normal_speed, held):
+    # nothing presses a resting contact on a still body (no gravity here): cloth free to leave is
+    # not held, as in the dressing of the bundled garments
+    s = trimesh.creation.icosphere(subdivisions=2, radius=0.08)
+    col = BodyCollider(s.vertices, s.faces, thickness=THICK, friction=0.3, gravity=(0.0, 0.0, 0.0))
+    k = int(np.argmax(col._normals[0][:, 2]))
+    n = col._normals[0][k]
+    x = s.vertices[s.faces[k]].mean(axis=0, keepdims=True) + THICK * n
+    cons = VertexConstraints.free(1)
+    col.begin_step(x, normal_speed * n[None, :], DT, cons)
+    assert np.allclose(cons.projection[0], np.eye(3) - np.outer(n, n)) == held

@@ -94,10 +94,12 @@ class BodyCollider:
             vs = self._body_velocity(self.stuck_tri[stuck], self.stuck_bary[stuck], dt)
             constraints.fix(stuck, vs - v[stuck])
         vn = np.einsum("ij,ij->i", v - vb, normal)
-        # resting: the last step's response removed the approach (or a slide constraint held it),
-        # leaving vn = 0 but for round-off, whose sign comes from the linear solver's last bits;
-        # such a contact is held like an approaching one, not dropped or kept by that sign
-        resting = vn <= RESTING * (np.linalg.norm(v, axis=1) + np.linalg.norm(vb, axis=1))
+        # resting on a moving body: the last step's response removed the approach, leaving vn = 0
+        # but for round-off, whose sign comes from the linear solver's last bits; the body pushes
+        # on, so such a contact is held like an approaching one. On a still body nothing presses a
+        # resting contact but gravity (below), and cloth free to leave it is not held.
+        speed_b = np.linalg.norm(vb, axis=1)
+        resting = (vn < 0.0) | ((speed_b > 0.0) & (vn <= RESTING * (np.linalg.norm(v, axis=1) + speed_b)))
         pressing = resting | ((vn <= 1e-3) & (normal @ self.gravity < 0.0))
         slide = np.flatnonzero(contact & active & (self.stuck_tri < 0) & pressing)
         if len(slide):
