@@ -100,3 +100,36 @@ def test_unknown_piece_or_material_in_a_scene_is_named(tmp_path):
     scene.materials.default = "cotton-shirtin"
     with pytest.raises(MaterialError, match="did you mean cotton-shirting"):
         scene_materials(scene, garment)
+
+
+def test_a_project_files_piece_material_reaches_the_cloth(tmp_path):
+    """A material named in garment.toml (a file beside the project) is used for that piece."""
+    import subprocess
+    import sys
+    import tomllib
+
+    import tomli_w
+
+    from efabric.garment.job import scene_garment, scene_materials
+    from efabric.patterns.pipeline import bundled_garment_files
+
+    dxf, seams = bundled_garment_files("skirt")
+    efabric = [sys.executable, "-m", "efabric"]
+    for args in (["pattern", "import", str(dxf), "-o", str(tmp_path / "proj"), "--seams", str(seams),
+                  "--spacing", "0.08"], ["mesh", str(tmp_path / "proj")]):
+        run = subprocess.run([*efabric, *args], capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr
+    toml = tmp_path / "proj" / "garment.toml"
+    config = tomllib.loads(toml.read_text())
+    config["pieces"][0]["material"] = "heavy.toml"
+    toml.write_text(tomli_w.dumps(config))
+    heavy = {"name": "heavy", "areal_density": 0.5, "bending_warp": 4e-5, "bending_weft": 3e-5}
+    (tmp_path / "proj" / "heavy.toml").write_text(tomli_w.dumps(heavy))
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[garment]\nproject = "proj"\n[materials]\ndefault = "silk"\n')
+    loaded = load_scene(scene)
+    garment = scene_garment(loaded, tmp_path)
+    mats = scene_materials(loaded, garment, tmp_path)
+    first = config["pieces"][0]["name"]
+    assert mats[first].name == "heavy" and mats[first].areal_density == 0.5
+    assert all(m.name == "silk" for n, m in mats.items() if n != first)
