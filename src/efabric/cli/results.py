@@ -76,7 +76,7 @@ def decompress(
         raise FormatError("not a .wvt file (wrong magic bytes)", path=src)
     check_output_file(out)
     with progress(f"decompress {src.name}"):
-        dec = wvt.read_wvt(src, partial=partial)
+        dec = _decode_for_decompress(src, partial)
         trj.write_trj(out, dec.animation)
     figures = {"frames": dec.animation.n_frames, "vertices": dec.animation.n_vertices,
                "output_bytes": out.stat().st_size, "chunks_read": dec.chunks_read,
@@ -84,6 +84,38 @@ def decompress(
     coarse = "" if dec.complete else f" (coarse: {dec.chunks_read} of {dec.header.n_chunks} chunks)"
     emit(figures, as_json, [f"{out}: {figures['frames']} frames of {figures['vertices']} vertices{coarse}"],
          files=[out])
+
+
+def _decode_for_decompress(src: Path, partial: bool):
+    """read_wvt for `decompress`: a stream cut after its HEAD chunk names --partial in the error; with
+    --partial a stream holding only its HEAD chunk (no band or level) is refused rather than written as
+    frames without data."""
+    from efabric.errors import FormatError
+    from efabric.io import wvt
+
+    try:
+        dec = wvt.read_wvt(src, partial=partial)
+    except FormatError as err:
+        if partial or not err.problem.startswith("truncated") or not _head_is_whole(src):
+            raise
+        raise FormatError(f"{err.problem}; the stream is cut: efabric decompress --partial decodes the "
+                          "whole chunks it holds", path=err.path, item=err.item) from err
+    if not dec.complete and dec.chunks_read <= 1:
+        raise FormatError(f"no frame data: the stream holds only its header ({src.stat().st_size} bytes)",
+                          path=src)
+    return dec
+
+
+def _head_is_whole(src: Path) -> bool:
+    """Whether the .wvt file's HEAD chunk is whole (so that --partial would decode something)."""
+    from efabric.errors import FormatError
+    from efabric.io import wvt
+
+    try:
+        wvt.read_header(src.read_bytes(), path=src)
+    except (FormatError, OSError):
+        return False
+    return True
 
 
 def export(
