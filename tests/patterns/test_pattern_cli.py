@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from efabric.cli.main import main
+from efabric.cli.main import run as cli_run
 from efabric.patterns.mesh import triangle_angles
 from efabric.patterns.pipeline import bundled_garment_files
 from efabric.patterns.project import load_project
@@ -19,17 +18,9 @@ from efabric.patterns.seams import BoundaryRange, parse_range
 GARMENTS = bundled_garment_files("skirt")[0].parent
 
 
-def run(capsys, *args: str) -> tuple[int, str, str]:
-    """Run `efabric ARGS` in this process: (exit status, stdout, stderr)."""
-    old = sys.argv
-    sys.argv = ["efabric", *map(str, args)]
-    try:
-        main()
-        code = 0
-    except SystemExit as ex:
-        code = ex.code if isinstance(ex.code, int) else 1
-    finally:
-        sys.argv = old
+def run(capsys, *args) -> tuple[int, str, str]:
+    """`efabric ARGS` in this process: (exit status, stdout, stderr)."""
+    code = cli_run([str(a) for a in args])
     out, err = capsys.readouterr()
     return code, out, err
 

@@ -5,13 +5,12 @@ refusal of a third layer on one boundary stretch."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from efabric.cli.main import main
+from efabric.cli.main import run as cli_run
 from efabric.patterns.editing import import_project
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.pipeline import bundled_garment_files, read_pattern_file
@@ -33,15 +32,7 @@ KSONS = "ksons-astm-parser"
 
 def run(capsys, *args) -> tuple[int, str, str]:
     """`efabric ARGS` in this process: (exit status, stdout, stderr)."""
-    old = sys.argv
-    sys.argv = ["efabric", *map(str, args)]
-    try:
-        main()
-        code = 0
-    except SystemExit as ex:
-        code = ex.code if isinstance(ex.code, int) else 1
-    finally:
-        sys.argv = old
+    code = cli_run([str(a) for a in args])
     out, err = capsys.readouterr()
     return code, out, err
 

@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import functools
 import json
-import sys
 import warnings
 
 import ezdxf
 import numpy as np
 import pytest
 
-from efabric.cli.main import main
+from efabric.cli.main import run as cli_run
 from efabric.errors import PatternError
 from efabric.patterns.dxf import read_dxf
 from efabric.patterns.mesh import mesh_piece, mesh_quality
@@ -378,15 +377,8 @@ def test_generic_dxf_line_on_a_fold_layer(tmp_path):
 
 
 def run(capsys, *args) -> tuple[int, str, str]:
-    old = sys.argv
-    sys.argv = ["efabric", *map(str, args)]
-    try:
-        main()
-        code = 0
-    except SystemExit as ex:
-        code = ex.code if isinstance(ex.code, int) else 1
-    finally:
-        sys.argv = old
+    """`efabric ARGS` in this process: (exit status, stdout, stderr)."""
+    code = cli_run([str(a) for a in args])
     out, err = capsys.readouterr()
     return code, out, err
 

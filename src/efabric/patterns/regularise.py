@@ -58,14 +58,20 @@ def check_point_budget(estimate: float, max_points: int, item: str | None = None
             item=item)
 
 
-def turning_angles(loop: np.ndarray) -> np.ndarray:
-    """Absolute turning angle at each vertex of a closed polygon, degrees (0 = straight on)."""
+def signed_turning_angles(loop: np.ndarray) -> np.ndarray:
+    """Turning angle at each vertex of a closed polygon, degrees (0 = straight on, positive = a
+    left turn: convex on a counter-clockwise outline)."""
     p = np.asarray(loop, dtype=float)
     d_in = p - np.roll(p, 1, axis=0)
     d_out = np.roll(p, -1, axis=0) - p
     cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
     dot = np.einsum("ij,ij->i", d_in, d_out)
-    return np.degrees(np.abs(np.arctan2(cross, dot)))
+    return np.degrees(np.arctan2(cross, dot))
+
+
+def turning_angles(loop: np.ndarray) -> np.ndarray:
+    """Absolute turning angle at each vertex of a closed polygon, degrees (0 = straight on)."""
+    return np.abs(signed_turning_angles(loop))
 
 
 def side_breaks(loop: np.ndarray, corner_angle: float, keep: tuple[int, ...] = ()) -> np.ndarray:

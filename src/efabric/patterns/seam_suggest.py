@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from efabric.patterns.pieces import Pattern, Piece
+from efabric.patterns.regularise import signed_turning_angles
 from efabric.patterns.seams import BoundaryRange, Seam, range_edges
 
 TOLERANCE = 0.02  # relative length difference of a suggested seam's ranges
@@ -101,12 +102,7 @@ def _corners(piece: Piece, corner_angle: float) -> list[int]:
 
 def interior_angles(loop: np.ndarray) -> np.ndarray:
     """Interior angle at each vertex of a counter-clockwise polygon, degrees (180 = straight)."""
-    p = np.asarray(loop, dtype=float)
-    d_in = p - np.roll(p, 1, axis=0)
-    d_out = np.roll(p, -1, axis=0) - p
-    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
-    dot = np.einsum("ij,ij->i", d_in, d_out)
-    return 180.0 - np.degrees(np.arctan2(cross, dot))
+    return 180.0 - signed_turning_angles(loop)
 
 
 def piece_stretches(piece: Piece, notch_vertices: tuple[int, ...] = (), corner_angle: float = 30.0
