@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import importlib
 
+from efabric.environment import numba_cache_dir
+
 __version__ = "0.1.0"
+
+numba_cache_dir()  # before any kernel compiles: a writable Numba cache even without a writable HOME
 
 _EXPORTS = {
     # cutting patterns: import, seams, meshing
