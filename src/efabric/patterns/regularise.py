@@ -18,21 +18,25 @@ MAX_BOUNDARY_POINTS = 200_000
 MAX_SIDE_POINTS = 200_000
 
 
+def _real(x) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool | np.bool_)
+
+
 def check_settings(corner_angle: float, points_per_side: int | None, spacing: float | None,
                    grading: float | None, item: str | None = None) -> None:
     """PatternError for a setting that is not a finite number in its range."""
     if (points_per_side is None) == (spacing is None):
         raise PatternError("give exactly one of points per side or spacing", item=item)
-    if not (isinstance(corner_angle, int | float) and 0.0 < corner_angle <= 180.0):
+    if not (_real(corner_angle) and 0.0 < corner_angle <= 180.0):
         raise PatternError(f"corner angle must be a number of degrees in (0, 180], got {corner_angle!r}",
                            item=item)
     if points_per_side is not None and (isinstance(points_per_side, bool)
                                         or not isinstance(points_per_side, int | np.integer)
                                         or points_per_side < 0):
         raise PatternError(f"points per side must be an integer >= 0, got {points_per_side!r}", item=item)
-    if spacing is not None and not (isinstance(spacing, int | float) and 0.0 < spacing < math.inf):
+    if spacing is not None and not (_real(spacing) and 0.0 < spacing < math.inf):
         raise PatternError(f"spacing must be a finite number > 0 m, got {spacing!r}", item=item)
-    if grading is not None and not (isinstance(grading, int | float) and 0.0 <= grading < math.inf):
+    if grading is not None and not (_real(grading) and 0.0 <= grading < math.inf):
         raise PatternError(f"grading must be a finite number >= 0, got {grading!r}", item=item)
 
 
