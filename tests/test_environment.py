@@ -115,3 +115,48 @@ def test_fallback_only_when_nothing_else_is_writable(tmp_path, monkeypatch):
     monkeypatch.setattr(environment, "_in_tree_writable", lambda package: True)
     monkeypatch.setattr(environment, "user_cache_folder", lambda: Path("/proc/efabric-no-home/.cache/numba"))
     assert environment.numba_cache_dir() is None and "NUMBA_CACHE_DIR" not in os.environ
+
+
+# The demo's settings are checked before anything is written (issue 20: `--duration inf` wrote
+# out/pattern.png and then ran forever).
+
+@pytest.mark.parametrize(("args", "item"), [
+    (["--duration", "inf"], "--duration"), (["--duration", "nan"], "--duration"),
+    (["--duration", "-1"], "--duration"), (["--duration", "0"], "--duration"),
+    (["--duration", "1e9"], "simulation.duration"),
+    (["--garmentcode", "spec.json", "--body", "body.obj", "--lift", "nan"], "--lift"),
+])
+def test_bad_demo_settings_are_refused_before_out_exists(tmp_path, monkeypatch, capsys, args, item):
+    from efabric.cli.main import main
+
+    out = tmp_path / "out"
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["efabric", "demo", "-o", str(out), *args])
+    with pytest.raises(SystemExit) as ex:
+        main()
+    err = capsys.readouterr().err
+    assert ex.value.code == 2 and len(err.strip().splitlines()) == 1 and item in err, err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_run_demo_checks_its_scene_before_writing(tmp_path):
+    from efabric.demo import run_demo
+    from efabric.errors import ConfigError
+
+    out = tmp_path / "out"
+    for duration in (float("inf"), float("nan"), -1.0, 1e9):
+        with pytest.raises(ConfigError, match="simulation.duration"):
+            run_demo("skirt", str(out), duration)
+        assert not out.exists()
+
+
+def test_demo_out_that_is_a_file_is_left_alone(tmp_path, monkeypatch, capsys):
+    from efabric.cli.main import main
+
+    out = tmp_path / "out"
+    out.write_text("mine\n")
+    monkeypatch.setattr(sys, "argv", ["efabric", "demo", "-o", str(out), "--duration", "0.1"])
+    with pytest.raises(SystemExit) as ex:
+        main()
+    assert ex.value.code == 2 and "not a folder" in capsys.readouterr().err
+    assert out.read_text() == "mine\n"

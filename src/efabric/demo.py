@@ -9,7 +9,7 @@ from pathlib import Path
 from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
 from efabric.garment.garmentcode import garmentcode_garment
-from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.garment.job import PreparedGarment, check_scene, run_dressing
 from efabric.garment.scene import Scene
 from efabric.io.outputs import atomic_file
 from efabric.patterns.mesh import mesh_quality
@@ -70,6 +70,7 @@ def run_demo(garment: str, out: str, duration: float = 8.0, progress=None) -> di
     avatar, and write out/pattern.png, out/<garment>.trj, out/<garment>.png and out/summary.json."""
     start = time.perf_counter()
     scene = demo_scene(garment, duration)
+    check_scene(scene)  # settings, steps and frames, materials: refused before out/ or pattern.png exist
     pattern, seams, meshes = prepare_garment(garment, spacing=scene.garment.spacing)
     seconds = time.perf_counter() - start
     folder = Path(out)
@@ -96,6 +97,7 @@ def run_garmentcode_demo(
     scene = demo_scene("dress", duration)
     scene.garment.spacing = spacing
     scene.materials.default = material
+    check_scene(scene)  # before the pattern and body are read and before out/ exists
     garment, placements = garmentcode_garment(spec, spacing=spacing, lift=lift, wrap=wrap)
     avatar = load_avatar(body, units="m", up="y", recentre=False)
     label = Path(spec).stem.removesuffix("_specification")

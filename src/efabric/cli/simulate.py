@@ -57,12 +57,28 @@ def demo(
     if (garmentcode is None) != (body is None):
         raise ConfigError("--garmentcode and --body go together",
                           item="--body" if body is None else "--garmentcode")
+    _check_demo_options(out, duration, lift)
     with _simulating(duration, "demo") as tick:
         if garmentcode is None:
             summary = run_demo(garment.value, str(out), duration, progress=tick)
         else:
             summary = run_garmentcode_demo(garmentcode, body, str(out), duration, lift=lift, progress=tick)
     _report(summary, out, as_json, pattern_png=garmentcode is None)
+
+
+def _check_demo_options(out: Path, duration: float, lift: float) -> None:
+    """The demo's own options, before anything is read or written: a finite --duration (the scene's
+    bounds are checked by run_demo before out/ exists), a finite --lift, and an OUT that can be a folder."""
+    import math
+
+    from efabric.errors import ConfigError
+
+    if not math.isfinite(duration) or duration <= 0:
+        raise ConfigError(f"must be a finite number of seconds above 0, not {duration}", item="--duration")
+    if not math.isfinite(lift):
+        raise ConfigError(f"must be a finite height in metres, not {lift}", item="--lift")
+    if out.exists() and not out.is_dir():
+        raise ConfigError("exists and is not a folder", path=out)
 
 
 def simulate(
@@ -77,6 +93,9 @@ def simulate(
                                             help="Refuse a run whose trajectory would be larger, GB."),
     max_memory_gb: float = typer.Option(16.0, "--max-memory-gb", min=0.0,
                                         help="Refuse a run estimated to need more memory, GB."),
+    write_placement: Path | None = typer.Option(
+        None, "--write-placement", help="Write every piece's placement, in the scene's [placement] "
+        "syntax, to this file (before the run)."),
 ) -> None:
     """Run a scene: dress its garment on its avatar, write the trajectory and a summary.
 
@@ -84,8 +103,18 @@ def simulate(
     vertices, and the run's estimated steps, frames, trajectory size and memory against the limits
     (docs/reliability.md)."""
     from efabric.errors import ConfigError
-    from efabric.garment.job import GB, RunLimits, check_scene, run_dressing, scene_avatar, scene_garment
+    from efabric.garment.job import (
+        GB,
+        RunLimits,
+        check_scene,
+        run_dressing,
+        scene_avatar,
+        scene_garment,
+        scene_placements,
+    )
+    from efabric.garment.placement import placement_toml
     from efabric.garment.scene import load_scene
+    from efabric.io.outputs import atomic_file
 
     scene = load_scene(scene_file)
     base = scene_file.resolve().parent
@@ -95,8 +124,12 @@ def simulate(
         with _simulating(scene.simulation.duration, f"simulate {scene_file.stem}") as tick:
             garment = scene_garment(scene, base)
             avatar = scene_avatar(scene, base)
-            summary = run_dressing(garment, avatar, scene, out, progress=tick, label=scene_file.stem,
-                                   base=base, limits=limits)
+            placements = scene_placements(scene, garment, avatar)
+            if write_placement is not None:
+                with atomic_file(write_placement, "w") as fh:
+                    fh.write(placement_toml(placements))
+            summary = run_dressing(garment, avatar, scene, out, placements=placements, progress=tick,
+                                   label=scene_file.stem, base=base, limits=limits)
     except ConfigError as err:
         if err.path is not None:
             raise
