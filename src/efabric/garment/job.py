@@ -15,7 +15,7 @@ from pydantic import ValidationError
 from efabric.errors import ConfigError, EfabricError, MaterialError, config_error
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
 from efabric.garment.dressing import DressingSimulation, final_checks
-from efabric.garment.placement import Placement, grain_frame
+from efabric.garment.placement import Placement, grain_frame, placement_from_entry
 from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
 from efabric.io.animation import Topology
@@ -196,6 +196,26 @@ def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]
     return out
 
 
+def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str, Placement]:
+    """Each piece's placement: its scene [placement.NAME] entry (placement_from_entry), else the
+    automatic default (default_placements); a name the garment lacks or a landmark the avatar
+    lacks is a ConfigError naming the key."""
+    unknown = sorted(set(scene.placement) - set(garment.meshes))
+    if unknown:
+        raise ConfigError(f"no such piece in the garment (pieces: {', '.join(garment.meshes)})",
+                          item=f"placement.{unknown[0]}")
+    placements = default_placements(garment, avatar)
+    for name, entry in scene.placement.items():
+        mesh = garment.meshes[name]
+        placed = placement_from_entry(entry.model_dump(exclude_none=True), placements[name], mesh.vertices,
+                                      mesh.grain)
+        if placed.transform is None and placed.height not in avatar.landmarks:
+            raise ConfigError(f"unknown landmark {placed.height!r} (avatar has: "
+                              f"{', '.join(sorted(avatar.landmarks))})", item=f"placement.{name}.landmark")
+        placements[name] = placed
+    return placements
+
+
 def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
     """Grain-frame x of the middle of `name`'s range sewn to a front piece."""
     mesh = garment.meshes[name]
@@ -241,7 +261,8 @@ def run_dressing(
     observers: list[Observer] | tuple = (), limits: RunLimits | None = None,
 ) -> dict:
     """Dress `avatar`, write out/<label>.trj, out/<label>.png and return the summary figures; material
-    paths are taken from `base` (the scene file's folder).
+    paths are taken from `base` (the scene file's folder); `placements` default to the scene's
+    (scene_placements).
 
     Everything is checked before out/ is touched; the trajectory is written under a temporary name
     and renamed at the end, so a failed or interrupted run leaves earlier results as they were and
@@ -252,6 +273,7 @@ def run_dressing(
     scene = validated_scene(scene)
     check_limits(schedule_estimate(scene), limits)
     fixed = check_fixed(scene, garment)
+    placements = placements or scene_placements(scene, garment, avatar)
     cloth = garment_cloth(garment, avatar, scene_materials(scene, garment, base), placements, fixed)
     model = cloth.model
     topology = Topology(

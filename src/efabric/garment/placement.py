@@ -7,7 +7,9 @@ The body faces -y with z up, so the person's left is +x; pieces are drawn as see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+import re
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -16,6 +18,9 @@ from efabric.garment.body_profile import enclosing_ellipse, torso_profile
 
 WRAP_EASE = 1.05  # a quarter of the ellipse a wrapped piece is bent onto / its half width
 SLOT_ANGLES = {"front": -np.pi / 2, "back": np.pi / 2, "left": 0.0, "right": np.pi}
+# a flat piece (grain frame: x right, y up) stood upright facing the viewer at -y: x -> x, y -> z,
+# its normal (+z for counter-clockwise pieces) -> -y; explicit rotations act after this
+UPRIGHT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 @dataclass(frozen=True)
@@ -31,6 +36,9 @@ class Placement:
     replaces the automatic placement, and with `wrap` the transformed piece is then bent around
     the body (`wrap_around_body`) at `clearance`; `extent` rows (z, x_low, x_high) are the
     horizontal extent of all the pieces wrapped together (default: this piece's own).
+    `rotation` (degrees) turns the placed piece about the vertical axis through the body centre
+    (counter-clockwise seen from above; slot placements only); `flip` mirrors the flat piece
+    about its vertical middle line (x -> x_min + x_max - x, anchor mirrored with it) first.
     """
 
     slot: str = "front"
@@ -42,6 +50,8 @@ class Placement:
     girth: float = 0.0
     wrap: bool = False
     extent: tuple[tuple[float, float, float], ...] = ()
+    rotation: float = 0.0
+    flip: bool = False
 
 
 def grain_frame(points: np.ndarray, grain: tuple[float, float]) -> np.ndarray:
@@ -57,6 +67,9 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
     `avatar` needs `vertices`, `faces` and `landmarks` (name -> (3,) point).
     """
     p = grain_frame(np.asarray(points, dtype=float), grain)
+    middle = p[:, 0].min() + p[:, 0].max()
+    if placement.flip:
+        p = np.column_stack([middle - p[:, 0], p[:, 1]])
     if placement.transform is not None:
         t = np.asarray(placement.transform, dtype=float)
         if t.shape != (4, 4):
@@ -85,10 +98,17 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
         # a band wraps once: its ends meet when the ellipse's perimeter equals its length
         ellipse = ellipse.scaled(min(1.0, float(np.ptp(p[:, 0])) / ellipse.perimeter))
     theta0 = SLOT_ANGLES.get(placement.slot, SLOT_ANGLES["front"])
-    anchor = 0.5 * (p[:, 0].min() + p[:, 0].max()) if placement.anchor is None else placement.anchor
+    anchor = 0.5 * middle if placement.anchor is None else placement.anchor
+    if placement.flip and placement.anchor is not None:
+        anchor = middle - anchor
     s = p[:, 0] - anchor
     theta = ellipse.angle_at_arc(theta0, s)
     xy = ellipse.point(theta)
+    if placement.rotation:
+        a = np.deg2rad(placement.rotation)
+        c, sn = np.cos(a), np.sin(a)
+        d = xy - centre
+        xy = centre + np.column_stack([c * d[:, 0] - sn * d[:, 1], sn * d[:, 0] + c * d[:, 1]])
     return np.column_stack([xy, z])
 
 
@@ -121,3 +141,116 @@ def _body_axis(avatar, z: float) -> np.ndarray:
         pts = np.array([avatar.landmarks[k] for k in names], dtype=float)
         return pts[:, :2].mean(axis=0)
     return np.asarray(avatar.vertices, dtype=float)[:, :2].mean(axis=0)
+
+
+# scene slot names: (Placement slot, landmark it implies or None)
+SCENE_SLOTS = {
+    "front": ("front", None), "back": ("back", None), "left": ("left", None), "right": ("right", None),
+    "around": ("around", None), "waistband": ("around", "waist"), "collar": ("around", "neck"),
+}
+UNSUPPORTED_SLOTS = tuple(f"{side}_{limb}_{face}" for limb in ("arm", "leg") for side in ("left", "right")
+                          for face in ("front", "back"))
+TRANSFORM_KEYS = ("matrix", "axis", "angle", "translation", "wrap")
+SLOT_KEYS = ("slot", "landmark", "offset", "rotation", "girth", "anchor")
+
+
+def axis_angle_matrix(axis, degrees: float) -> np.ndarray:
+    """The rotation by `degrees` about `axis` (any non-zero length), right-handed (Rodrigues)."""
+    k = np.asarray(axis, dtype=float)
+    k = k / np.linalg.norm(k)
+    a = np.deg2rad(degrees)
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(a) * cross + (1.0 - np.cos(a)) * (cross @ cross)
+
+
+def rotation_problem(matrix) -> str | None:
+    """Why `matrix` is not a rotation (3x3, finite, orthonormal within 1e-6, determinant +1), or None."""
+    r = np.asarray(matrix, dtype=float)
+    if r.shape != (3, 3):
+        return f"a rotation matrix is 3x3, not {'x'.join(map(str, r.shape))}"
+    if not np.all(np.isfinite(r)):
+        return "a rotation matrix must be finite"
+    error = float(np.abs(r.T @ r - np.eye(3)).max())
+    if error > 1e-6:
+        return f"not orthonormal (|R^T R - I| = {error:.3g} > 1e-6)"
+    if np.linalg.det(r) < 0:
+        return "a mirror, not a rotation (determinant -1): use flip = true to mirror a piece"
+    return None
+
+
+def placement_from_entry(entry: dict, automatic: Placement, points: np.ndarray,
+                         grain: tuple[float, float]) -> Placement:
+    """The Placement of a scene's [placement.NAME] entry (its keys that are set) for a piece with
+    mesh nodes `points`; `automatic` is the piece's default placement.
+
+    An explicit transform (matrix or axis + angle, translation; wrap) maps the flat piece stood
+    upright (UPRIGHT: grain-frame x -> world x, y -> world z) by the rotation, then the translation.
+    A slot entry overrides the automatic placement's values; one that names another slot starts
+    from that slot's own defaults (landmark waist, or the slot's; an "around" piece's bottom at the
+    landmark, 2 cm clearance)."""
+    if any(k in entry for k in TRANSFORM_KEYS):
+        if "matrix" in entry:
+            rot = np.asarray(entry["matrix"], dtype=float)
+        elif "axis" in entry:
+            rot = axis_angle_matrix(entry["axis"], entry.get("angle", 0.0))
+        else:
+            rot = np.eye(3)
+        t = np.eye(4)
+        t[:3, :3] = rot @ UPRIGHT
+        t[:3, 3] = entry.get("translation", (0.0, 0.0, 0.0))
+        return Placement(transform=tuple(map(tuple, t.tolist())), wrap=bool(entry.get("wrap", False)),
+                         clearance=float(entry.get("clearance", Placement.clearance)),
+                         flip=bool(entry.get("flip", False)))
+    base = automatic
+    if "slot" in entry:
+        kind, mark = SCENE_SLOTS[entry["slot"]]
+        if automatic.transform is not None or kind != automatic.slot or mark not in (None, automatic.height):
+            if kind == "around":
+                height = float(np.ptp(grain_frame(np.asarray(points, dtype=float), grain)[:, 1]))
+                base = Placement(kind, mark or "waist", offset=height, clearance=0.02)
+            else:
+                base = Placement(kind, mark or "waist")
+        else:
+            base = replace(automatic, slot=kind)
+    names = {"landmark": "height"}
+    changes = {names.get(k, k): v for k, v in entry.items() if k != "slot"}
+    return replace(base, **changes)
+
+
+def _toml_key(name: str) -> str:
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name, ensure_ascii=False)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def placement_toml(placements: dict[str, Placement]) -> str:
+    """`placements` in the scene's [placement] syntax, every value written out (floats exactly), so
+    that the text pasted into a scene places every piece at the same positions."""
+    lines = ["# the placement of every piece, in a scene's [placement] syntax (docs/formats.md)"]
+    for name, p in placements.items():
+        if p.extent:
+            raise ConfigError("a placement with an extent cannot be written as a scene [placement]",
+                              item=f"placement.{name}")
+        lines += ["", f"[placement.{_toml_key(name)}]"]
+        if p.transform is None:
+            values = {"slot": p.slot, "landmark": p.height, "offset": p.offset, "clearance": p.clearance,
+                      "girth": p.girth, "rotation": p.rotation, "flip": p.flip}
+            if p.anchor is not None:
+                values["anchor"] = p.anchor
+        else:
+            t = np.asarray(p.transform, dtype=float)
+            if not np.array_equal(t[3], [0.0, 0.0, 0.0, 1.0]):
+                raise ConfigError("a projective placement transform cannot be written",
+                                  item=f"placement.{name}")
+            values = {"matrix": (t[:3, :3] @ UPRIGHT.T).tolist(), "translation": t[:3, 3].tolist(),
+                      "wrap": p.wrap, "clearance": p.clearance, "flip": p.flip}
+        lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+    return "\n".join(lines) + "\n"

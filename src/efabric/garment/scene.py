@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from efabric.errors import ConfigError, config_error
+from efabric.garment.placement import (
+    SCENE_SLOTS,
+    SLOT_KEYS,
+    TRANSFORM_KEYS,
+    UNSUPPORTED_SLOTS,
+    rotation_problem,
+)
 from efabric.garment.settings import (
     CollisionSettings,
     DressingSettings,
@@ -36,6 +45,79 @@ class MaterialSettings(Section):
     pieces: dict[str, str] = Field(default_factory=dict, description="piece name -> material")
 
 
+def _refuse(message: str) -> PydanticCustomError:
+    """A validation error whose message is `message` alone."""
+    return PydanticCustomError("placement", message.replace("{", "(").replace("}", ")"))
+
+
+class PlacementEntry(Section):
+    """One piece's [placement.NAME] entry: a slot with options, or an explicit transform."""
+
+    slot: str | None = Field(None, description="front, back, left, right, around, waistband, collar")
+    landmark: str | None = Field(None, description="the avatar landmark the piece's top sits at")
+    offset: float | None = Field(None, ge=-3.0, le=3.0, description="the top's height above the landmark, m")
+    rotation: float | None = Field(None, ge=-360.0, le=360.0,
+                                   description="degrees about the vertical axis through the body centre")
+    flip: bool | None = Field(None, description="mirror the piece about its vertical middle line")
+    clearance: float | None = Field(None, ge=0.0, le=0.5, description="body to cloth gap, m")
+    girth: float | None = Field(None, ge=0.0, le=20.0, description="least perimeter of the slot's ellipse, m")
+    anchor: float | None = Field(None, ge=-10.0, le=10.0, description="grain-frame x put on the slot, m")
+    matrix: list[list[float]] | None = Field(None, description="3x3 rotation of the upright piece")
+    axis: tuple[float, float, float] | None = Field(None, description="rotation axis (with angle)")
+    angle: float | None = Field(None, ge=-360.0, le=360.0, description="degrees about axis")
+    translation: tuple[float, float, float] | None = Field(None, description="the origin's world position, m")
+    wrap: bool | None = Field(None, description="bend the transformed piece around the body")
+
+    @field_validator("slot")
+    @classmethod
+    def _slot(cls, value: str | None) -> str | None:
+        if value is None or value in SCENE_SLOTS:
+            return value
+        if value in UNSUPPORTED_SLOTS:
+            raise _refuse(f"slot {value!r} is not supported yet (arm and leg slots): "
+                          f"use {', '.join(SCENE_SLOTS)} or an explicit transform")
+        raise _refuse(f"unknown slot {value!r}: use {', '.join(SCENE_SLOTS)}")
+
+    @field_validator("matrix")
+    @classmethod
+    def _matrix(cls, value: list[list[float]] | None) -> list[list[float]] | None:
+        if value is not None:
+            if len(value) != 3 or any(len(row) != 3 for row in value):
+                raise _refuse("a rotation matrix is 3 rows of 3 numbers")
+            problem = rotation_problem(value)
+            if problem:
+                raise _refuse(problem)
+        return value
+
+    @field_validator("axis")
+    @classmethod
+    def _axis(cls, value: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if value is not None and not 1e-9 < math.hypot(*value) < 1e9:
+            raise _refuse("the rotation axis must have a length (between 1e-9 and 1e9)")
+        return value
+
+    @field_validator("translation")
+    @classmethod
+    def _translation(cls, value: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if value is not None and not math.hypot(*value) <= 100.0:
+            raise _refuse("a translation is at most 100 m from the origin")
+        return value
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> PlacementEntry:
+        given = [k for k in type(self).model_fields if getattr(self, k) is not None]
+        transform = [k for k in given if k in TRANSFORM_KEYS]
+        slot = [k for k in given if k in SLOT_KEYS]
+        if transform and slot:
+            raise _refuse(f"{slot[0]} (a slot option) and {transform[0]} (an explicit transform) do not go "
+                          "together: give a slot with options or a transform")
+        if self.matrix is not None and self.axis is not None:
+            raise _refuse("give the rotation as matrix or as axis and angle, not both")
+        if (self.angle is None) != (self.axis is None):
+            raise _refuse("axis and angle go together")
+        return self
+
+
 class ServerSettings(Section):
     address: str = "127.0.0.1:8765"
 
@@ -49,6 +131,8 @@ class Scene(Section):
     seams: SeamSettings = Field(default_factory=SeamSettings)
     collision: CollisionSettings = Field(default_factory=CollisionSettings)
     fixed: list[str] = Field(default_factory=list, description="fixed vertices as 'PIECE:INDEX'")
+    placement: dict[str, PlacementEntry] = Field(default_factory=dict,
+                                                 description="piece name -> slot or explicit transform")
     server: ServerSettings = Field(default_factory=ServerSettings)
 
     @property
