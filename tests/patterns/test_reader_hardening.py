@@ -574,8 +574,11 @@ def test_fuzz_dxf(tmp_path, request, source):
 
 def mutate_tree(spec, rng: random.Random):
     """One to three random edits of a parsed specification: a leaf or container replaced by an odd
-    value, a key deleted, a list item duplicated or deleted."""
+    value, a key deleted, a list item duplicated or deleted, a number scaled; or (one case in four)
+    every number nudged by up to 20 % (plausible specifications that reach the geometry checks)."""
     spec = copy.deepcopy(spec)
+    if rng.random() < 0.25:
+        return nudge(spec, rng)
     odd = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 0, -1, 0.0, True, False, None, "x", "",
            [], {}, [0, 1, 2], [0.5], 10**30, 2**31, -(2**31), [[0, 0]],
            {"type": "circle", "params": [0, 1, 1]},
@@ -601,6 +604,17 @@ def mutate_tree(spec, rng: random.Random):
         elif isinstance(node[key], int | float) and not isinstance(node[key], bool):
             node[key] = node[key] * rng.choice([-1, 1e6, 1e-6, 1e12])
     return spec
+
+
+def nudge(value, rng: random.Random):
+    """`value` with every float scaled by a random factor in [0.8, 1.2] (integers kept: indices)."""
+    if isinstance(value, dict):
+        return {k: nudge(v, rng) for k, v in value.items()}
+    if isinstance(value, list):
+        return [nudge(v, rng) for v in value]
+    if isinstance(value, float):
+        return value * rng.uniform(0.8, 1.2)
+    return value
 
 
 @pytest.mark.parametrize("source", ["square", "dress_pencil"])
