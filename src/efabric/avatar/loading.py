@@ -123,6 +123,8 @@ def _reason(exc: BaseException, kind: str) -> str:
     text = text if len(text) <= 160 else text[:157] + "..."
     if isinstance(exc, OSError):
         return exc.strerror or text
+    if isinstance(exc, ModuleNotFoundError):  # an optional package trimesh uses for this file
+        return f"reading it needs the Python package {exc.name!r}, which is not installed"
     if isinstance(exc, KeyError):
         return f"damaged or incomplete, no entry {text}"
     return f"damaged or not a valid {kind} file ({type(exc).__name__}: {text or 'no detail'})"
