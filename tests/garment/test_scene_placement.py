@@ -3,6 +3,8 @@
 import json
 import subprocess
 import sys
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -203,3 +205,13 @@ def test_simulate_refuses_an_unknown_piece_in_one_line(tmp_path):
     line = run.stderr.strip()
     assert "\n" not in line and "scene.toml: placement.sleeve: no such piece" in line, run.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_documented_scene_example_is_valid(garment, avatar):
+    text = (Path(__file__).parents[2] / "docs" / "formats.md").read_text(encoding="utf-8")
+    block = text.split("## Scene configuration TOML")[1].split("```toml")[1].split("```")[0]
+    data = tomllib.loads(block)
+    del data["garment"]["project"]  # the example names both; a scene uses one
+    scene = Scene.model_validate(data)
+    placed = scene_placements(scene, garment, avatar)
+    assert placed["skirt_front"].anchor == 0.205 and placed["skirt_back"].transform is not None
