@@ -94,7 +94,7 @@ def simulate(
     max_memory_gb: float = typer.Option(16.0, "--max-memory-gb", min=0.0,
                                         help="Refuse a run estimated to need more memory, GB."),
     write_placement: Path | None = typer.Option(
-        None, "--write-placement", help="Write every piece's placement, in the scene's [placement] "
+        None, "--write-placement", help="Write every piece's placement, in the scene's \\[placement] "
         "syntax, to this file (before the run)."),
 ) -> None:
     """Run a scene: dress its garment on its avatar, write the trajectory and a summary.
