@@ -194,6 +194,13 @@ def mutate_doc(rng: random.Random, doc: dict, extra_keys: dict[str, list[str]]) 
     return doc
 
 
+def json_text(obj) -> bytes:
+    """JSON (NaN and Infinity as Python writes them) with the deep-nesting placeholders spelt out."""
+    text = json.dumps(obj)
+    return re.sub(r'"__DEEP_(\d+)__"', lambda m: "[" * int(m.group(1)) + "0" + "]" * int(m.group(1)),
+                  text).encode()
+
+
 def mutate_json(rng: random.Random, obj, depth_limit: int = 2000):
     """A copy of a JSON tree with a few leaves replaced, keys dropped, lists emptied or nested deep."""
     obj = json.loads(json.dumps(obj))
@@ -224,11 +231,8 @@ def mutate_json(rng: random.Random, obj, depth_limit: int = 2000):
                     del parent[last]
                 elif isinstance(parent, list):
                     parent.pop(last)
-            elif op == "deep":
-                nest = 0
-                for _ in range(rng.choice([50, 500, depth_limit])):
-                    nest = [nest]
-                parent[last] = nest
+            elif op == "deep":  # nested lists, spelt out when the tree is written (json_text)
+                parent[last] = f"__DEEP_{rng.choice([50, 500, depth_limit])}__"
             elif op == "dup" and isinstance(parent, list):
                 parent.append(parent[last])
             elif op == "empty-name" and isinstance(parent, dict) and isinstance(last, str):
@@ -376,7 +380,7 @@ def scene_cases(rng, n, inputs):
             text = mutate_bytes(rng, toml_text(BASE_SCENE).encode())
         else:
             doc = mutate_doc(rng, BASE_SCENE, SCENE_KEYS)
-            if rng.random() < 0.1:
+            if rng.random() < 0.1 and isinstance(doc.get("materials", {}), dict):
                 doc.setdefault("materials", {})["default"] = "m.toml"
             text = toml_text(doc).encode()
         pre = {"out/s.trj": PRE, "out/s.png": PRE, "out/summary.json": PRE}
@@ -448,7 +452,7 @@ def garmentcode_cases(rng, n, inputs):
         if k % 10 == 0:
             data = mutate_bytes(rng, json.dumps(base).encode())
         else:
-            data = json.dumps(mutate_json(rng, base)).encode()
+            data = json_text(mutate_json(rng, base))
         yield Case("garmentcode", ["pattern", "import", "spec.json", "-o", "proj"], {"spec.json": data},
                    outputs=["proj/garment.toml"])
 
