@@ -10,7 +10,7 @@ from efabric.demo import demo_scene
 from efabric.garment.assemble import assemble_garment, place_garment
 from efabric.garment.dressing import dress
 from efabric.garment.garmentcode import garmentcode_garment
-from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.garment.job import PreparedGarment, garment_cloth, run_dressing
 from efabric.garment.seaming import seam_gaps
 from efabric.lab.library import resolve_material
 from efabric.patterns.pipeline import prepare_garment
@@ -98,3 +98,18 @@ def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data
     assert result.checks["largest_seam_gap_m"] < 1e-3
     assert count_inside(x, body.vertices, body.faces) == 0
     assert count_intersecting_triangle_pairs(x, result.final_model.triangles) == 0
+
+
+@pytest.mark.slow
+def test_demo_skirt_ends_without_a_single_crossing():
+    # the demo's scene over the full 18 s (6 cm): two-way contact keeps the body's vertices off the
+    # cloth's triangles as well as the cloth's vertices off the body (docs/dressing.md, crossings)
+    scene = demo_scene("skirt", duration=18.0)
+    garment = PreparedGarment(*prepare_garment("skirt", spacing=scene.garment.spacing))
+    avatar = default_avatar("female")
+    cloth = garment_cloth(garment, avatar, resolve_material(scene.materials.default))
+    checks = dress(cloth, avatar.vertices, avatar.faces, scene.dressing, keep_frames=False).checks
+    assert checks["largest_seam_gap_m"] < 1e-3
+    kinds = ("cloth_edges_crossing_body", "body_edges_crossing_cloth", "cloth_edges_crossing_cloth",
+             "cloth_vertices_inside_body")
+    assert {k: checks[k] for k in kinds} == dict.fromkeys(kinds, 0)

@@ -13,6 +13,7 @@ from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_
 from efabric.garment.settings import DressingSettings
 from efabric.io.animation import Animation, Topology
 from efabric.physics.collision.body import BodyCollider
+from efabric.physics.collision.body_faces import BodyFaceRepulsion
 from efabric.physics.collision.checks import (
     count_intersecting_triangle_pairs,
     crossing_counts,
@@ -98,7 +99,10 @@ class DressingSimulation(Simulation):
         if len(self.pairs):
             forces.append(SeamSprings(model.n_vertices, self.pairs, s.seams.stiffness, s.seams.damping,
                                       s.seams.reach))
-        handlers = []
+        faces = BodyFaceRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
+                                  s.collision.thickness)
+        forces.append(faces)
+        handlers = [faces]
         self.layers = None
         if s.collision.self_collision:
             layers = SelfCollider(model, s.collision.thickness)

@@ -1,0 +1,122 @@
+"""Body vertices against cloth triangles: a penalty that keeps coarse cloth triangles off the
+body's vertices (two-way contact; the BodyCollider keeps cloth vertices off body triangles)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from efabric.physics.collision.geometry import mesh_normals
+from efabric.physics.collision.spatial_hash import SpatialHash, query_box
+from efabric.physics.constraints import VertexConstraints
+from efabric.physics.forces.base import ForceResult
+from efabric.physics.sparse import BlockPattern
+
+SEARCH = 2.0  # thicknesses above a body vertex within which its cloth triangle is tracked
+DEPTH = 2.5  # thicknesses below a cloth triangle at which a body vertex is still caught
+
+
+@njit(cache=True)
+def _lowest_hits(bv, bn, x, tris, lo, hi, cell, start, items, above, below):
+    """For each body vertex b: the cloth triangle its ray b + s n_b meets at the lowest s in
+    [-below, above) (-1 if none), that s and the meeting point's weights. Each cloth triangle
+    queries the body vertices' hash (lo, hi: the vertices' points) over its box grown by the reach."""
+    nb, m = bv.shape[0], tris.shape[0]
+    tri = np.full(nb, -1, dtype=np.int64)
+    gap = np.full(nb, above)
+    w = np.zeros((nb, 3))
+    stamp = np.full(nb, -1, dtype=np.int64)
+    buf = np.empty(nb, dtype=np.int64)
+    qlo, qhi = np.empty(3), np.empty(3)
+    reach = max(above, below)
+    for k in range(m):
+        a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
+        for d in range(3):
+            qlo[d] = min(a[d], b[d], c[d]) - reach
+            qhi[d] = max(a[d], b[d], c[d]) + reach
+        found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, k, buf)
+        e1, e2 = b - a, c - a
+        scale = 1e-12 * np.sqrt((e1 @ e1) * (e2 @ e2))
+        for j in range(found):
+            i = buf[j]
+            p, n = bv[i], bn[i]
+            h = np.cross(n, e2)
+            det = e1 @ h
+            if abs(det) <= scale:
+                continue
+            inv = 1.0 / det
+            sv = p - a
+            u = (sv @ h) * inv
+            if u < 0.0 or u > 1.0:
+                continue
+            q = np.cross(sv, e1)
+            v = (n @ q) * inv
+            if v < 0.0 or u + v > 1.0:
+                continue
+            s = (e2 @ q) * inv
+            if -below <= s < gap[i]:
+                gap[i] = s
+                tri[i] = k
+                w[i, 0], w[i, 1], w[i, 2] = 1.0 - u - v, u, v
+    return tri, gap, w
+
+
+class BodyFaceRepulsion:
+    """ForceTerm and CollisionHandler: for each body vertex b under a cloth triangle (its outward
+    ray meets the triangle at height s < SEARCH thicknesses), the triangle's point above b is
+    pushed out along b's normal, f = k (h - s) w_i n on the triangle's corners while s < h.
+
+    Pairs, weights and normals are found at the start of each step (begin_step) and held over it,
+    so the force is smooth in x for Newton; k defaults to the SelfCollider's, 1000 mean vertex
+    weights per thickness. The body is still (its vertices are hashed once)."""
+
+    def __init__(self, body_vertices: np.ndarray, body_faces: np.ndarray, triangles: np.ndarray,
+                 mass: np.ndarray, thickness: float = 4e-3, stiffness: float | None = None):
+        self.body = np.ascontiguousarray(body_vertices, dtype=float)
+        self.normals = np.ascontiguousarray(mesh_normals(self.body, np.asarray(body_faces, np.int64))[2])
+        self.tris = np.ascontiguousarray(triangles, dtype=np.int64)
+        self.n = len(mass)
+        self.thickness = float(thickness)
+        mean = float(np.mean(mass))
+        self.stiffness = 1000.0 * mean * 9.81 / thickness if stiffness is None else float(stiffness)
+        self._hash = SpatialHash(self.body, self.body, cell=max(10.0 * self.thickness, 1e-3))
+        self._pattern = BlockPattern(self.tris, self.n)  # a pair couples its triangle's corners
+        self._pairs = None
+        self.stats = {"pairs": 0}
+
+    def _find(self, x: np.ndarray):
+        h = self._hash
+        tri, gap, w = _lowest_hits(self.body, self.normals, np.ascontiguousarray(x, dtype=float), self.tris,
+                                   h.lo, h.hi, h.cell, h.start, h.items, SEARCH * self.thickness,
+                                   DEPTH * self.thickness)
+        hit = np.flatnonzero(tri >= 0)
+        return tri[hit], w[hit], self.normals[hit], self.body[hit]
+
+    def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
+        self._pairs = self._find(x)
+        self.stats["pairs"] = len(self._pairs[0])
+
+    def end_step(self, x_start, x_end, v_end, dt):
+        return x_end, v_end
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
+        """Penalty forces (n, 3) N with energy 1/2 k (h - s)^2 and dfdx = -k w_i w_j n n^T."""
+        if self._pairs is None:
+            self._pairs = self._find(x)
+        tri, w, n, b = self._pairs
+        idx = self.tris[tri]
+        s = np.einsum("ik,ikj,ij->i", w, x[idx], n) - np.einsum("ij,ij->i", b, n)
+        active = s < self.thickness
+        mag = self.stiffness * (self.thickness - s) * active
+        push = (w[:, :, None] * (mag[:, None] * n)[:, None, :]).reshape(-1, 3)
+        forces = np.column_stack([np.bincount(idx.ravel(), weights=push[:, d], minlength=self.n)
+                                  for d in range(3)])
+        energy = float(0.5 * self.stiffness * np.sum(active * (self.thickness - s) ** 2))
+        if not jacobian or not active.any():
+            return ForceResult(forces, None, None, energy)
+        on = np.flatnonzero(active)
+        wa, na = w[on], n[on]
+        blocks = -self.stiffness * np.einsum("pa,pb,pr,pc->parbc", wa, wa, na, na).reshape(len(on), 9, 9)
+        data = np.bincount(self._pattern.slots[tri[on]].ravel(), weights=blocks.ravel(),
+                           minlength=self._pattern.nnz)
+        return ForceResult(forces, self._pattern.matrix(data), None, energy)
