@@ -87,6 +87,9 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
         "largest_seam_gap_m": s["largest_seam_gap_m"],
         "inside_body": s["cloth_vertices_inside_body"],
         "intersecting_pairs": s["intersecting_cloth_triangle_pairs"],
+        "cloth_edges_crossing_body": s["cloth_edges_crossing_body"],
+        "body_edges_crossing_cloth": s["body_edges_crossing_cloth"],
+        "cloth_edges_crossing_cloth": s["cloth_edges_crossing_cloth"],
         "time_s": {
             "collisions": round(collisions, 2),
             "forces_and_jacobians": round(forces, 2),
@@ -121,13 +124,16 @@ def main() -> None:
         print(json.dumps(rows, indent=2))
         return
     print(f"{'garment':8} {'verts':>6} {'tris':>6} {'avatar':>7} {'sim s':>6} {'wall s':>7} {'wall/sim':>8} "
-          f"{'cpu s':>6} {'gap mm':>7} {'inside':>6} {'isect':>6}  collisions / forces / solver / seams (s)")
+          f"{'cpu s':>6} {'gap mm':>7} {'inside':>6} {'isect':>6} {'crossings c>b/b>c/c>c':>21}  "
+          "collisions / forces / solver / seams (s)")
     for r in rows:
         t = r["time_s"]
         print(f"{r['garment']:8} {r['vertices']:6d} {r['triangles']:6d} {r['avatar_triangles']:7d} "
               f"{r['simulated_s']:6.1f} {r['wall_s']:7.1f} {r['wall_per_simulated_s']:8.2f} "
               f"{r['cpu_s']:6.1f} "
-              f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d}  "
+              f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d} "
+              f"{r['cloth_edges_crossing_body']:>7d}/{r['body_edges_crossing_cloth']}/"
+              f"{r['cloth_edges_crossing_cloth']:<5d}  "
               f"{t['collisions']} / {t['forces_and_jacobians']} / "
               f"{t['solver_assembly_and_linear_solves']} / {t['seams']}")
         if "cpu_time_s" in r:
