@@ -149,3 +149,14 @@ def test_min_angle_is_none_when_every_triangle_touches_a_sharp_corner():
     sliver = Piece("s", np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.1]]))
     q = mesh_quality(mesh_piece(sliver), sliver, 28)
     assert q.min_angle_deg is None and q.sharp_corner_triangles >= 1
+
+
+def test_a_mesh_size_that_would_make_billions_of_triangles_is_refused_before_meshing():
+    square = Piece("square", np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]))
+    for kw in ({"edge_length": 1e-5}, {"max_area": 1e-12}):  # 1e10 and 1e12 triangles: never started
+        with pytest.raises(PatternError, match="would make about") as err:
+            mesh_piece(square, **kw)
+        assert err.value.item == "square"
+    for bad in (float("nan"), float("inf"), -1.0):
+        with pytest.raises(PatternError, match="finite and > 0"):
+            mesh_piece(square, edge_length=bad)

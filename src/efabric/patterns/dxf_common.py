@@ -4,7 +4,9 @@ curves end to end into closed loops."""
 from __future__ import annotations
 
 import itertools
+import logging
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +35,19 @@ class Curve:
     closed: bool
     label: str
     layer: str = ""
+
+
+class _LogToWarnings(logging.Handler):
+    """ezdxf's log records as Python warnings, which the command line holds back until it knows
+    whether an error follows (one line either way) instead of printing them before it."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        warnings.warn(f"ezdxf: {record.getMessage()}", stacklevel=2)
+
+
+_EZDXF_LOG = logging.getLogger("ezdxf")
+if not any(isinstance(h, _LogToWarnings) for h in _EZDXF_LOG.handlers):
+    _EZDXF_LOG.addHandler(_LogToWarnings(logging.WARNING))
 
 
 def open_dxf(path: str | Path) -> ezdxf.document.Drawing:

@@ -115,25 +115,34 @@ def triangle_mesher(piece: Piece, min_angle: float, max_area: float | None) -> P
     )
 
 
+MAX_TRIANGLES = 2_000_000  # per piece: about 1 GB of mesh and far beyond what a garment simulates
+
+
 def mesh_piece(
     piece: Piece,
     min_angle: float = 28.0,
     max_area: float | None = None,
     edge_length: float | None = None,
     mesher: Mesher = triangle_mesher,
+    max_triangles: int = MAX_TRIANGLES,
 ) -> PieceMesh:
     """Quality triangulation of a piece: no angle below `min_angle` deg (except at sharper input
-    corners), triangles no larger than `max_area` m^2 or sqrt(3)/4 `edge_length`^2 (equilateral)."""
+    corners), triangles no larger than `max_area` m^2 or sqrt(3)/4 `edge_length`^2 (equilateral).
+    A size that would make more than `max_triangles` (estimated as area / max_area) is refused."""
     if max_area is not None and edge_length is not None:
         raise PatternError("give max area or edge length, not both", item=piece.name)
     if not 0.0 <= min_angle <= MAX_MIN_ANGLE:
         raise PatternError(f"minimum angle {min_angle} deg is outside 0..{MAX_MIN_ANGLE}", item=piece.name)
     if edge_length is not None:
-        if not edge_length > 0:
-            raise PatternError("edge length must be > 0", item=piece.name)
+        if not (edge_length > 0 and np.isfinite(edge_length)):
+            raise PatternError("edge length must be finite and > 0", item=piece.name)
         max_area = np.sqrt(3.0) / 4.0 * edge_length**2
-    if max_area is not None and not max_area > 0:
-        raise PatternError("max area must be > 0", item=piece.name)
+    if max_area is not None and not (max_area > 0 and np.isfinite(max_area)):
+        raise PatternError("max area must be finite and > 0", item=piece.name)
+    if max_area is not None and abs(piece.area) / max_area > max_triangles:
+        raise PatternError(f"meshing to triangles of {max_area:.3g} m^2 would make about "
+                           f"{abs(piece.area) / max_area:.3g} triangles (limit {max_triangles:,}): use a "
+                           "larger edge length or max area", item=piece.name)
     check_outline(piece.name, piece.outline)
     for k, hole in enumerate(piece.holes):
         check_outline(f"{piece.name} hole {k}", hole)
