@@ -111,8 +111,8 @@ def _failure(err: BaseException) -> tuple[str, int]:
         return "aborted", EXIT_FAILED
     if isinstance(err, EfabricError):
         return err.message(), EXIT_ERROR
-    if isinstance(err, KeyboardInterrupt):
-        return "interrupted", EXIT_INTERRUPTED
+    if isinstance(err, KeyboardInterrupt):  # a job may say what it kept, e.g. its partial trajectory
+        return f"interrupted{' (' + one_line(str(err)) + ')' if str(err) else ''}", EXIT_INTERRUPTED
     if isinstance(err, MemoryError):
         return f"out of memory{': ' + one_line(str(err)) if str(err) else ''}", EXIT_ERROR
     if isinstance(err, OSError):

@@ -296,6 +296,8 @@ def run_dressing(
             if isinstance(err, EfabricError):
                 raise type(err)(f"{err.problem} (the frames so far are in {kept})", path=err.path,
                                 item=err.item) from None
+            if isinstance(err, KeyboardInterrupt):
+                raise KeyboardInterrupt(f"the frames so far are in {kept}") from None
         part.unlink(missing_ok=True)
         raise
     checks = final_checks(sim)
