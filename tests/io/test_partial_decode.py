@@ -4,21 +4,16 @@ written), a cut stream without --partial names --partial, every longer prefix de
 from __future__ import annotations
 
 import json
-import sys
 
 import pytest
 
-from efabric.cli.main import main
+from efabric.cli.main import run as cli_run
 from efabric.io import wvt
 
 
 def run(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
-    monkeypatch.setattr(sys, "argv", ["efabric", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as ex:
-        code = ex.code or 0
+    """`efabric ARGS` in this process: (exit status, stdout, stderr)."""
+    code = cli_run([str(a) for a in args])
     out = capsys.readouterr()
     return code, out.out, out.err
 

@@ -4,23 +4,18 @@ nothing half-written."""
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import pytest
 
-from efabric.cli.main import main
+from efabric.cli.main import run as cli_run
 from efabric.io.animation import max_vertex_error
 from efabric.io.trj import read_trj, write_trj
 
 
 def run(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
-    monkeypatch.setattr(sys, "argv", ["efabric", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as ex:
-        code = ex.code or 0
+    """`efabric ARGS` in this process: (exit status, stdout, stderr)."""
+    code = cli_run([str(a) for a in args])
     out = capsys.readouterr()
     return code, out.out, out.err
 
