@@ -5,6 +5,7 @@ from __future__ import annotations
 from enum import StrEnum
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from efabric.cli.output import JSON_OPT, check_output_file, emit, table
@@ -157,30 +158,43 @@ def rename_command(
 
 @pattern_app.command("plot")
 def plot_command(
-    directory: Path = DIR_ARG,
+    directory: Path = typer.Argument(..., help="Project folder, or a pattern file (DXF, GarmentCode JSON) "
+                                     "drawn as read: the numbering of a scene's seams file."),
     out: Path = typer.Option(..., "-o", "--out", help="PNG file to write."),
     indices: bool = typer.Option(False, "--indices", help="Number the outline vertices (corners always, "
                                  "every k-th elsewhere) and draw the notches, to read seam ranges off."),
+    units: Units | None = typer.Option(None, help="With a pattern file: DXF units when the file does "
+                                       "not say."),
+    size: str | None = typer.Option(None, help="With a pattern file: the size of a multi-size AAMA/ASTM "
+                                    "file."),
     as_json: bool = JSON_OPT,
 ) -> None:
-    """Draw the project's pieces (meshes where meshed), grain arrows, seams and belt points as a PNG."""
+    """Draw the pieces (meshes where meshed), grain arrows, seams and belt points as a PNG."""
     from efabric.errors import PatternError
     from efabric.patterns.plot import save_pattern_png
-    from efabric.patterns.project import load_project
 
-    project = load_project(directory)
     if out.suffix.lower() != ".png":
         raise PatternError("the picture is written as PNG: give a .png file", path=out)
     check_output_file(out)
-    title = f"{directory.name}: {len(project.pattern.pieces)} pieces, {len(project.seams)} seams"
-    notches = {}
-    if indices:
-        from efabric.patterns.seam_suggest import project_notches
+    if directory.is_file():
+        from efabric.patterns.pipeline import read_pattern_file
 
-        notches = {name: points for name, (points, _) in project_notches(project, directory).items()}
-    save_pattern_png(out, project.pattern, project.meshes, project.seams, title=title, indices=indices,
-                     notches=notches)
-    data = {"png": str(out), "pieces": len(project.pattern.pieces), "seams": len(project.seams)}
+        pattern, seams = read_pattern_file(directory, units.value if units else None, size)
+        meshes = {}
+        notches = {p.name: np.asarray(p.notches, dtype=float).reshape(-1, 2) for p in pattern.pieces} \
+            if indices else {}
+    else:
+        from efabric.patterns.project import load_project
+
+        project = load_project(directory)
+        pattern, seams, meshes, notches = project.pattern, project.seams, project.meshes, {}
+        if indices:
+            from efabric.patterns.seam_suggest import project_notches
+
+            notches = {name: points for name, (points, _) in project_notches(project, directory).items()}
+    title = f"{directory.name}: {len(pattern.pieces)} pieces, {len(seams)} seams"
+    save_pattern_png(out, pattern, meshes, seams, title=title, indices=indices, notches=notches)
+    data = {"png": str(out), "pieces": len(pattern.pieces), "seams": len(seams)}
     if indices:
         data["notches"] = sum(len(v) for v in notches.values())
     emit(data, as_json, [], files=[out])

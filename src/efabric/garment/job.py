@@ -6,7 +6,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -148,12 +148,14 @@ def check_fixed(scene: Scene, garment: PreparedGarment) -> list[tuple[str, int]]
 
 @dataclass(frozen=True)
 class PreparedGarment:
-    """Meshed pieces and their seams; `materials` holds the pieces' own materials (a project's)."""
+    """Meshed pieces and their seams; `materials` holds the pieces' own materials (a project's),
+    `placements` the pieces' automatic placements where the source gives them (GarmentCode's)."""
 
     pattern: Pattern
     seams: list[Seam]
     meshes: dict[str, PieceMesh]
     materials: dict[str, Material] = field(default_factory=dict)
+    placements: dict[str, Placement] = field(default_factory=dict)
 
     def __repr__(self) -> str:
         nodes = sum(len(m.vertices) for m in self.meshes.values())
@@ -204,7 +206,7 @@ def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str
     if unknown:
         raise ConfigError(f"no such piece in the garment (pieces: {', '.join(garment.meshes)})",
                           item=f"placement.{unknown[0]}")
-    placements = default_placements(garment, avatar)
+    placements = default_placements(garment, avatar) | garment.placements
     for name, entry in scene.placement.items():
         mesh = garment.meshes[name]
         placed = placement_from_entry(entry.model_dump(exclude_none=True), placements[name], mesh.vertices,
@@ -349,19 +351,38 @@ def check_scene(scene: Scene, base: Path | None = None, limits: RunLimits | None
 
 
 def scene_garment(scene: Scene, base: Path) -> PreparedGarment:
-    """The scene's garment: a bundled sample, or a project folder (relative to the scene file)."""
-    from efabric.patterns.pipeline import prepare_garment
+    """The scene's garment: a project folder, pattern files or a bundled sample (paths relative to
+    the scene file's folder `base`). A GarmentCode JSON pattern brings its panels' own placement."""
+    from efabric.patterns.pipeline import prepare_garment, prepare_pattern
     from efabric.patterns.project import load_project
 
-    if scene.garment.project:
-        project = load_project(base / scene.garment.project)
+    settings = scene.garment
+    if settings.project:
+        project = load_project(base / settings.project)
         if not project.meshes:
             raise ConfigError("the garment project has no meshes: run `efabric mesh DIR` first",
-                              path=base / scene.garment.project)
-        folder = base / scene.garment.project
+                              path=base / settings.project)
+        folder = base / settings.project
         own = {p.name: resolve_material(p.material, folder) for p in project.config.pieces if p.material}
         return PreparedGarment(project.pattern, project.seams, project.meshes, own)
-    pattern, seams, meshes = prepare_garment(scene.garment.bundled or "skirt", spacing=scene.garment.spacing)
+    files = [base / f for f in settings.pattern_files]
+    if any(f.suffix.lower() == ".json" for f in files):
+        from efabric.garment.garmentcode import garmentcode_garment
+
+        if len(files) > 1 or settings.seams or settings.unfold_line:
+            raise ConfigError("a GarmentCode pattern comes alone, with its own stitches and placement "
+                              "(no seams file, no unfold, no other pattern file)", item="garment.pattern")
+
+        garment, placements = garmentcode_garment(files[0], spacing=settings.spacing, lift=settings.lift,
+                                                  wrap=settings.wrap)
+        return replace(garment, placements=placements)
+    if files:
+        seam_file = base / settings.seams if settings.seams else None
+        pattern, seams, meshes = prepare_pattern(files, seam_file, spacing=settings.spacing,
+                                                 units=settings.units, size=settings.size,
+                                                 unfold=settings.unfold_line)
+        return PreparedGarment(pattern, seams, meshes)
+    pattern, seams, meshes = prepare_garment(settings.bundled or "skirt", spacing=settings.spacing)
     return PreparedGarment(pattern, seams, meshes)
 
 

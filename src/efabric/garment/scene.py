@@ -31,8 +31,47 @@ from efabric.garment.settings import (
 class GarmentSettings(Section):
     bundled: Literal["skirt", "dress"] | None = "skirt"
     project: str | None = Field(None, description="garment project folder, relative to the scene")
+    pattern: str | list[str] | None = Field(
+        None, description="pattern file(s), DXF or GarmentCode JSON, relative to the scene")
+    seams: str | None = Field(None, description="with pattern: a .seam file, indices of the outlines as read")
+    unfold: bool | str = Field(False, description="with pattern: unfold about the mirror lines (true) or "
+                               "the internal lines of this name")
+    units: Literal["mm", "cm", "m", "inch", "ft"] | None = Field(
+        None, description="with pattern: DXF units when the file does not say")
+    size: str | None = Field(None, description="with pattern: the size of a multi-size AAMA/ASTM file")
+    lift: float = Field(0.0, ge=-1.0, le=1.0, description="GarmentCode pattern: raise every panel, m")
+    wrap: float | None = Field(None, ge=0.0, le=0.5, description="GarmentCode pattern: bend the front and "
+                               "back panels around the body at this clearance, m")
     spacing: float = Field(0.04, ge=5e-3, le=0.5,
                            description="boundary point spacing and target edge length, m (5 mm .. 50 cm)")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> GarmentSettings:
+        if self.project is not None and self.pattern is not None:
+            raise _refuse("give a project folder or a pattern file, not both")
+        if self.pattern is None:
+            given = [k for k in ("seams", "units", "size") if getattr(self, k) is not None]
+            if self.unfold:
+                given.append("unfold")
+            if given:
+                raise _refuse(f"{given[0]} goes with a pattern file (garment.pattern)")
+        elif isinstance(self.pattern, list) and not self.pattern:
+            raise _refuse("pattern is an empty list: name at least one file")
+        return self
+
+    @property
+    def pattern_files(self) -> list[str]:
+        """The pattern files named (none for a bundled garment or a project)."""
+        if self.pattern is None:
+            return []
+        return [self.pattern] if isinstance(self.pattern, str) else list(self.pattern)
+
+    @property
+    def unfold_line(self) -> str | None:
+        """The line pieces are unfolded about: "mirror", a named internal line, or None."""
+        if self.unfold is True:
+            return "mirror"
+        return self.unfold or None
 
 
 class AvatarSettings(Section):

@@ -13,7 +13,7 @@ from efabric.errors import PatternError
 from efabric.patterns.mesh import mesh_piece, mesh_quality
 from efabric.patterns.operations import copy_piece, delete_piece, mirror_piece, rename_piece
 from efabric.patterns.pieces import Pattern
-from efabric.patterns.pipeline import read_pattern_file
+from efabric.patterns.pipeline import import_pattern
 from efabric.patterns.project import (
     GarmentProject,
     MeshSettings,
@@ -25,8 +25,6 @@ from efabric.patterns.project import (
     save_project,
     validated,
 )
-from efabric.patterns.regularise import regularise_pattern
-from efabric.patterns.seam_file import read_seam_file
 from efabric.patterns.seams import (
     BoundaryRange,
     Seam,
@@ -83,19 +81,9 @@ def import_project(
         raise PatternError("give --points-per-side or --spacing, not both")
     if points_per_side is None and spacing is None:
         spacing = DEFAULT_SPACING
-    pattern, found = read_pattern_file(file, units, size)
-    if seams is not None:
-        seam_data = read_seam_file(seams)
-        found = found + seam_data.seams
-        for piece, points in seam_data.belt.items():
-            pattern = set_belt_points(pattern, piece, points)
-    report = None
-    if unfold is not None:
-        from efabric.patterns.unfold import unfold_pieces
-
-        pattern, found, report = unfold_pieces(pattern, found, None, unfold)
-    pattern, found = regularise_pattern(pattern, found, corner_angle, points_per_side, spacing,
-                                        grading or None)
+    pattern, found, report = import_pattern(file, seams, units=units, size=size, unfold=unfold,
+                                            corner_angle=corner_angle, points_per_side=points_per_side,
+                                            spacing=spacing, grading=grading or None)
     settings = validated(
         RegulariseSettings,
         corner_angle=corner_angle,

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from efabric.errors import PatternError
 from efabric.patterns.mesh import PieceMesh, mesh_piece
@@ -11,6 +13,9 @@ from efabric.patterns.pieces import Pattern
 from efabric.patterns.regularise import regularise_pattern
 from efabric.patterns.seam_file import read_seam_file
 from efabric.patterns.seams import Seam, set_belt_points
+
+if TYPE_CHECKING:
+    from efabric.patterns.unfold import UnfoldReport
 
 BUNDLED = ("skirt", "dress")
 
@@ -23,27 +28,70 @@ def bundled_garment_files(name: str) -> tuple[Path, Path]:
     return Path(str(folder / f"{name}.dxf")), Path(str(folder / f"{name}.seam"))
 
 
+def read_pattern_files(files: str | Path | Sequence[str | Path], units: str | None = None,
+                       size: str | None = None) -> tuple[Pattern, list[Seam]]:
+    """Pieces and seams of one or more pattern files (`read_pattern_file`), joined in order; a piece
+    name met twice is an error naming the second file."""
+    paths = [Path(files)] if isinstance(files, str | Path) else [Path(f) for f in files]
+    if not paths:
+        raise PatternError("no pattern file given")
+    pattern, seams = read_pattern_file(paths[0], units, size)
+    for path in paths[1:]:
+        more, more_seams = read_pattern_file(path, units, size)
+        for piece in more.pieces:
+            if piece.name in pattern.names():
+                raise PatternError(f"piece {piece.name!r} is also in {paths[0].name}", path=path)
+            pattern.add(piece)
+        seams = seams + more_seams
+    return pattern, seams
+
+
+def import_pattern(
+    files: str | Path | Sequence[str | Path],
+    seam_file: str | Path | None = None,
+    *,
+    units: str | None = None,
+    size: str | None = None,
+    unfold: str | None = None,
+    corner_angle: float = 30.0,
+    points_per_side: int | None = None,
+    spacing: float | None = 0.02,
+    grading: float | None = 1.5,
+) -> tuple[Pattern, list[Seam], UnfoldReport | None]:
+    """Pattern files -> regularised pieces and seams: read (`read_pattern_files`), add the seams and
+    belt points of a .seam file whose indices refer to the outlines as read, unfold every piece with
+    a mirror line or internal line `unfold` on its outline, regularise (`regularise_pattern`)."""
+    pattern, seams = read_pattern_files(files, units, size)
+    if seam_file is not None:
+        data = read_seam_file(seam_file)
+        seams = seams + data.seams
+        for piece, points in data.belt.items():
+            pattern = set_belt_points(pattern, piece, points)
+    report = None
+    if unfold is not None:
+        from efabric.patterns.unfold import unfold_pieces
+
+        pattern, seams, report = unfold_pieces(pattern, seams, None, unfold)
+    pattern, seams = regularise_pattern(pattern, seams, corner_angle, points_per_side, spacing, grading)
+    return pattern, seams, report
+
+
 def prepare_pattern(
-    dxf: str | Path,
+    files: str | Path | Sequence[str | Path],
     seam_file: str | Path | None = None,
     spacing: float = 0.02,
     corner_angle: float = 30.0,
     min_angle: float = 28.0,
     edge_length: float | None = None,
+    *,
+    units: str | None = None,
+    size: str | None = None,
+    unfold: str | None = None,
 ) -> tuple[Pattern, list[Seam], dict[str, PieceMesh]]:
-    """Import a DXF, add the seams and belt points of a .seam file whose indices refer to the imported
-    outlines, regularise to `spacing` m, and mesh each piece with edges near `edge_length` (default:
-    spacing)."""
-    from efabric.patterns.dxf import read_dxf
-
-    pattern = read_dxf(dxf)
-    seams: list[Seam] = []
-    if seam_file is not None:
-        data = read_seam_file(seam_file)
-        seams = data.seams
-        for piece, points in data.belt.items():
-            pattern = set_belt_points(pattern, piece, points)
-    pattern, seams = regularise_pattern(pattern, seams, corner_angle, spacing=spacing)
+    """`import_pattern` at `spacing` m, then every piece meshed with edges near `edge_length`
+    (default: spacing)."""
+    pattern, seams, _ = import_pattern(files, seam_file, units=units, size=size, unfold=unfold,
+                                       corner_angle=corner_angle, spacing=spacing)
     length = spacing if edge_length is None else edge_length
     meshes = {p.name: mesh_piece(p, min_angle, edge_length=length) for p in pattern.pieces}
     return pattern, seams, meshes
