@@ -144,26 +144,80 @@ def test_unfolded_real_pieces_mesh(ksons, name, piece_name):
 def test_tank_seams_follow_and_get_mirror_twins(ksons):
     pattern = _read(ksons / "WM SLIM TANK.DXF")
     back, front = pattern.piece("TANK_SR_BK"), pattern.piece("TANK_SR_FR")
+    # as a pattern maker writes them on the drawn halves, end to matching end: hem to hem, armhole
+    # to armhole, centre to centre; the halves are drawn with their folds on the same side, so
+    # every range walks its outline the same way as its partner
     seams = [
         Seam(BoundaryRange("TANK_SR_BK", 1, 7), BoundaryRange("TANK_SR_FR", 1, 6), "side"),
-        Seam(BoundaryRange("TANK_SR_BK", 22, 23), BoundaryRange("TANK_SR_FR", 16, 15, -1), "shoulder"),
+        Seam(BoundaryRange("TANK_SR_BK", 22, 23), BoundaryRange("TANK_SR_FR", 15, 16), "shoulder"),
         Seam(BoundaryRange("TANK_SR_BK", 28, 23, -1), BoundaryRange("TANK_SR_FR", 24, 16, -1), "neck"),
     ]
     new_pattern, new_seams, report = unfold_pieces(pattern, seams, ["TANK_SR_BK", "TANK_SR_FR"])
     assert report.twins == ["side-mirrored", "shoulder-mirrored", "neck-mirrored"]
     assert [s.name for s in new_seams[:3]] == ["side", "shoulder", "neck"]
     halves = {"TANK_SR_BK": back, "TANK_SR_FR": front}
-    for old, new in zip(seams, new_seams[:3], strict=True):
-        for r_old, r_new in ((old.a, new.a), (old.b, new.b)):  # the same points, in the same order
-            assert np.array_equal(range_points(halves[r_old.piece], r_old),
-                                  range_points(new_pattern.piece(r_new.piece), r_new))
-    for old, twin in zip(seams, new_seams[3:], strict=True):  # twins: the mirror images
-        for r_old, r_twin in ((old.a, twin.a), (old.b, twin.b)):
-            a, b = np.asarray(halves[r_old.piece].mirror_line)
-            image = reflect(range_points(halves[r_old.piece], r_old), a, b)
-            assert np.allclose(range_points(new_pattern.piece(r_twin.piece), r_twin), image, atol=1e-9)
+
+    def image(r):
+        a, b = np.asarray(halves[r.piece].mirror_line)
+        return reflect(range_points(halves[r.piece], r), a, b)
+
+    full = {name: new_pattern.piece(name) for name in halves}
+    for old, new, twin in zip(seams, new_seams[:3], new_seams[3:], strict=True):
+        # the back's range keeps its points, the front's becomes its mirror image; the twin the
+        # other way round, so each back half is sewn to the front half on the same side of the body
+        assert np.array_equal(range_points(back, old.a), range_points(full["TANK_SR_BK"], new.a))
+        assert np.allclose(range_points(full["TANK_SR_FR"], new.b), image(old.b), atol=1e-9)
+        assert np.allclose(range_points(full["TANK_SR_BK"], twin.a), image(old.a), atol=1e-9)
+        assert np.array_equal(range_points(front, old.b), range_points(full["TANK_SR_FR"], twin.b))
+        for s in (new, twin):  # right sides out: the two outlines run the seam in opposite directions
+            assert s.a.direction == -s.b.direction
     kinds = {p.kind for p in check_seams(new_pattern, new_seams, 1.0)}
     assert kinds <= {"count"}  # the side seam's 7 and 6 vertices; no overlaps
+
+
+def test_unfolded_tank_seams_join_the_same_side_of_the_body(ksons):
+    """Placed on the avatar (front before, back behind, tops at the neck), every sewn pair of the
+    unfolded tank lies on one side of the body: partners' x (left/right) agree in sign."""
+    from efabric.avatar.parametric import default_avatar
+    from efabric.garment.placement import Placement, place_piece
+
+    pattern = _read(ksons / "WM SLIM TANK.DXF")
+    seams = [Seam(BoundaryRange("TANK_SR_BK", 1, 8), BoundaryRange("TANK_SR_FR", 1, 7), "side"),
+             Seam(BoundaryRange("TANK_SR_BK", 22, 23), BoundaryRange("TANK_SR_FR", 15, 16), "shoulder")]
+    new_pattern, new_seams, _ = unfold_pieces(pattern, seams, None)
+    avatar = default_avatar("female")
+    slots = {"TANK_SR_BK": "back", "TANK_SR_FR": "front"}
+    placed = {}
+    for name, slot in slots.items():
+        piece = new_pattern.piece(name)
+        placed[name] = place_piece(piece.outline, piece.grain, Placement(slot, "neck", offset=0.01), avatar)
+    for seam in new_seams:
+        xa = placed[seam.a.piece][seam.a.indices(len(placed[seam.a.piece]))][:, 0]
+        xb = placed[seam.b.piece][seam.b.indices(len(placed[seam.b.piece]))][:, 0]
+        assert min(np.abs(xa).min(), np.abs(xb).min()) > 0.05  # side and shoulder: off the centre
+        assert len({*np.sign(xa), *np.sign(xb)}) == 1, seam.name
+
+
+def test_a_seam_written_both_ways_round_keeps_its_ranges():
+    """A seam whose ranges already run opposite ways (right sides out) is kept, its twin mirrored."""
+    half, other = rectangle_half(), rectangle_half(name="o")
+    seam = Seam(BoundaryRange("half", 1, 2), BoundaryRange("o", 2, 1, -1), "side")  # x = 1, both
+    new, seams, report = unfold_pieces(Pattern([half, other]), [seam], None)
+    assert seams[0] == seam and report.twins == ["side-mirrored"]
+    twin = seams[1]
+    assert np.array_equal(range_points(new.piece("half"), twin.a), [(-1, 0), (-1, 2)])
+    assert np.array_equal(range_points(new.piece("o"), twin.b), [(-1, 2), (-1, 0)])
+    # written the same way round, the other range is its mirror image: x = 1 sewn to x = -1
+    same = Seam(BoundaryRange("half", 1, 2), BoundaryRange("o", 1, 2), "same")
+    new, seams, _ = unfold_pieces(Pattern([half, other]), [same], None)
+    assert np.array_equal(range_points(new.piece("half"), seams[0].a), [(1, 0), (1, 2)])
+    assert np.array_equal(range_points(new.piece("o"), seams[0].b), [(-1, 0), (-1, 2)])
+    assert np.array_equal(range_points(new.piece("half"), seams[1].a), [(-1, 0), (-1, 2)])
+    assert np.array_equal(range_points(new.piece("o"), seams[1].b), [(1, 0), (1, 2)])
+    # one piece unfolded: its range becomes the image, the whole piece's stays
+    new, seams, report = unfold_pieces(Pattern([half, other]), [same], ["o"])
+    assert report.twins == [] and seams[0].a == same.a
+    assert np.array_equal(range_points(new.piece("o"), seams[0].b), [(-1, 0), (-1, 2)])
 
 
 def test_unfolding_one_piece_of_a_seam_adds_no_twin(ksons):
@@ -250,8 +304,8 @@ def test_seam_ranges_keep_their_points_and_one_along_the_fold_is_refused():
                  mirror_line=np.array([(0.0, 2.0), (0.0, 0.0)]))
     other = Piece("o", np.array([(5.0, 0.0), (6.0, 0.0), (6.0, 3.0), (5.0, 3.0)]))
     pattern = Pattern([half, other])
-    wrap = Seam(BoundaryRange("h", 3, 1), BoundaryRange("o", 0, 3), "wrap")  # 3, 4, 0, 1: wraps past 4
-    back = Seam(BoundaryRange("h", 2, 0, -1), BoundaryRange("o", 3, 1, -1), "back")
+    wrap = Seam(BoundaryRange("h", 3, 1), BoundaryRange("o", 3, 0, -1), "wrap")  # 3, 4, 0, 1: wraps past 4
+    back = Seam(BoundaryRange("h", 2, 0, -1), BoundaryRange("o", 1, 3), "back")
     new, seams, _ = unfold_pieces(pattern, [wrap, back], ["h"])
     for old, r in ((wrap.a, seams[0].a), (back.a, seams[1].a)):
         assert np.array_equal(range_points(half, old), range_points(new.piece("h"), r))
@@ -404,9 +458,12 @@ def test_cli_unfold_records_the_operation_and_replays(ksons, tmp_path, capsys):
     assert [(o.op, o.piece, o.line) for o in ops] == [("unfold", "TANK_SR_BK", "mirror"),
                                                        ("unfold", "TANK_SR_FR", "mirror")]
     for old, new in zip(before.seams, after.seams, strict=False):
-        for r_old, r_new in ((old.a, new.a), (old.b, new.b)):
-            assert np.array_equal(range_points(before.pattern.piece(r_old.piece), r_old),
-                                  range_points(after.pattern.piece(r_new.piece), r_new))
+        assert np.array_equal(range_points(before.pattern.piece(old.a.piece), old.a),
+                              range_points(after.pattern.piece(new.a.piece), new.a))
+        points = range_points(before.pattern.piece(old.b.piece), old.b)
+        if old.a.direction == old.b.direction:  # written the same way round: the front's image
+            points = reflect(points, *np.asarray(before.pattern.piece(old.b.piece).mirror_line))
+        assert np.allclose(points, range_points(after.pattern.piece(new.b.piece), new.b), atol=1e-9)
     assert not [p for p in check_seams(after.pattern, after.seams) if p.kind != "length"]
     # replay the record on the project as imported: the same pieces and seams
     pattern, seams = replay_operations(before.pattern, before.seams, ops)

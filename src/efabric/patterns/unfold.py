@@ -305,6 +305,22 @@ def _twin_name(name: str, taken: set[str]) -> str:
     return candidate
 
 
+def _same_way(a: BoundaryRange, b: BoundaryRange, pattern: Pattern, unfolded: dict[str, Unfolded]) -> bool:
+    """Whether a seam with a range on an unfolded half walks both ranges the same way round their
+    counter-clockwise outlines. Two pieces sewn into one consistently oriented surface (both right
+    sides out) run the shared edge in opposite directions, so such a seam, written on the halves
+    as drawn, means the mirror image of one of them (a front half sewn to a back half drawn with
+    its fold on the same side)."""
+    if a.piece not in unfolded and b.piece not in unfolded:
+        return False
+
+    def length(r: BoundaryRange) -> int:
+        piece = unfolded[r.piece].piece if r.piece in unfolded else pattern.piece(r.piece)
+        return len(r.indices(len(piece.outline)))
+
+    return a.direction == b.direction and min(length(a), length(b)) >= 2
+
+
 @dataclass
 class UnfoldReport:
     """What `unfold_pieces` did: per unfolded piece its `Unfolded`, the seams added as mirror
@@ -331,7 +347,9 @@ def unfold_pieces(
 
     Seams follow: a range on a half keeps pointing at the same points; a seam whose ranges all lie
     on pieces unfolded here gets a mirror-image twin (`NAME-mirrored`) sewing the mirrored halves;
-    a seam with a range that runs along a fold is refused (PatternError naming the seam).
+    a seam with a range that runs along a fold is refused (PatternError naming the seam). A seam
+    whose two ranges walk their outlines the same way (`_same_way`) sews a half's range to the
+    mirror image of the other range (and its twin the other way round).
     """
     points = points or {}
     automatic = names is None
@@ -372,6 +390,11 @@ def unfold_pieces(
     taken = {s.name for s in seams}
     for k, seam in enumerate(seams):
         a, b = fix(seam.a, seam, k), fix(seam.b, seam, k)
+        if _same_way(a, b, pattern, unfolded):
+            if b.piece in unfolded:
+                b = mirror_range(b, unfolded[b.piece])
+            else:
+                a = mirror_range(a, unfolded[a.piece])
         new_seams.append(replace(seam, a=a, b=b))
         if seam.a.piece in unfolded and seam.b.piece in unfolded:
             ta, tb = mirror_range(a, unfolded[a.piece]), mirror_range(b, unfolded[b.piece])
