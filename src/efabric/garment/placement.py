@@ -15,6 +15,7 @@ import numpy as np
 
 from efabric.errors import ConfigError
 from efabric.garment.body_profile import enclosing_ellipse, torso_profile
+from efabric.garment.limb_placement import LIMB_SLOTS, default_landmark, place_on_limb
 
 WRAP_EASE = 1.05  # a quarter of the ellipse a wrapped piece is bent onto / its half width
 SLOT_ANGLES = {"front": -np.pi / 2, "back": np.pi / 2, "left": 0.0, "right": np.pi}
@@ -83,8 +84,12 @@ def place_piece(points: np.ndarray, grain: tuple[float, float], placement: Place
         raise ConfigError(
             f"unknown landmark {placement.height!r} (avatar has: {', '.join(sorted(avatar.landmarks))})"
         )
+    if placement.slot in LIMB_SLOTS:
+        return place_on_limb(p, avatar, placement.slot, placement.height, placement.offset,
+                             placement.clearance, placement.rotation, placement.girth)
     if placement.slot not in (*SLOT_ANGLES, "around"):
-        raise ConfigError(f"unknown slot {placement.slot!r}: use front, back, left, right or around")
+        raise ConfigError(f"unknown slot {placement.slot!r}: use front, back, left, right, around or "
+                          f"{', '.join(LIMB_SLOTS)}")
     landmark = np.asarray(avatar.landmarks[placement.height], dtype=float)
     top = p[:, 1].max()
     z = landmark[2] + placement.offset - (top - p[:, 1])
@@ -147,9 +152,8 @@ def _body_axis(avatar, z: float) -> np.ndarray:
 SCENE_SLOTS = {
     "front": ("front", None), "back": ("back", None), "left": ("left", None), "right": ("right", None),
     "around": ("around", None), "waistband": ("around", "waist"), "collar": ("around", "neck"),
+    **{slot: (slot, default_landmark(slot)) for slot in LIMB_SLOTS},
 }
-UNSUPPORTED_SLOTS = tuple(f"{side}_{limb}_{face}" for limb in ("arm", "leg") for side in ("left", "right")
-                          for face in ("front", "back"))
 TRANSFORM_KEYS = ("matrix", "axis", "angle", "translation", "wrap")
 SLOT_KEYS = ("slot", "landmark", "offset", "rotation", "girth", "anchor")
 

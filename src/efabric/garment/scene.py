@@ -15,7 +15,6 @@ from efabric.garment.placement import (
     SCENE_SLOTS,
     SLOT_KEYS,
     TRANSFORM_KEYS,
-    UNSUPPORTED_SLOTS,
     rotation_problem,
 )
 from efabric.garment.settings import (
@@ -92,11 +91,14 @@ def _refuse(message: str) -> PydanticCustomError:
 class PlacementEntry(Section):
     """One piece's [placement.NAME] entry: a slot with options, or an explicit transform."""
 
-    slot: str | None = Field(None, description="front, back, left, right, around, waistband, collar")
+    slot: str | None = Field(None, description="front, back, left, right, around, waistband, collar, "
+                             "left_arm[_front|_back], right_arm..., left_leg..., right_leg...")
     landmark: str | None = Field(None, description="the avatar landmark the piece's top sits at")
-    offset: float | None = Field(None, ge=-3.0, le=3.0, description="the top's height above the landmark, m")
+    offset: float | None = Field(None, ge=-3.0, le=3.0, description="the top's height above the landmark, m "
+                                  "(limb slots: along the limb's axis, towards the root)")
     rotation: float | None = Field(None, ge=-360.0, le=360.0,
-                                   description="degrees about the vertical axis through the body centre")
+                                   description="degrees about the vertical axis through the body centre "
+                                               "(limb slots: about the limb's axis)")
     flip: bool | None = Field(None, description="mirror the piece about its vertical middle line")
     clearance: float | None = Field(None, ge=0.0, le=0.5, description="body to cloth gap, m")
     girth: float | None = Field(None, ge=0.0, le=20.0, description="least perimeter of the slot's ellipse, m")
@@ -112,9 +114,6 @@ class PlacementEntry(Section):
     def _slot(cls, value: str | None) -> str | None:
         if value is None or value in SCENE_SLOTS:
             return value
-        if value in UNSUPPORTED_SLOTS:
-            raise _refuse(f"slot {value!r} is not supported yet (arm and leg slots): "
-                          f"use {', '.join(SCENE_SLOTS)} or an explicit transform")
         raise _refuse(f"unknown slot {value!r}: use {', '.join(SCENE_SLOTS)}")
 
     @field_validator("matrix")
