@@ -301,7 +301,8 @@ def make_inputs(work: Path) -> dict[str, bytes]:
     base = work / "base"
     base.mkdir()
     (base / "s.toml").write_text(toml_text(BASE_SCENE))
-    for args in (["simulate", "s.toml", "-o", "o"], ["compress", "o/s.trj", "-o", "s.wvt"]):
+    making = (["simulate", "s.toml", "-o", "o", "--allow-crossings"], ["compress", "o/s.trj", "-o", "s.wvt"])
+    for args in making:
         done = run_cli(args, base)
         if done.returncode:
             sys.exit(f"bench_fuzz: making the inputs failed: efabric {' '.join(args)}: "
@@ -631,7 +632,8 @@ def judge(case, folder, code, stderr, lines, before, after) -> str:
         return "hang"
     if "Traceback" in stderr or (code == 1 and "internal error" in stderr):
         return "traceback"
-    if code == 0:
+    if code == 0 or (code == 3 and "fails its checks" in stderr and len(lines) == 1):
+        # 3: a finished run whose final state fails a check still writes all its results
         return "ok" if all(valid_output(folder / o) for o in case.outputs) else "invalid"
     changed = [k for k, v in before.items() if after.get(k) != v]
     if changed:

@@ -51,7 +51,7 @@ def pattern_summary(name: str, pattern, seams, meshes, min_angle: float = 28.0) 
     return {"garment": name, "pieces": pieces, "seams": seam_rows, "seam_problems": problems}
 
 
-def demo_scene(garment: str, duration: float = 8.0) -> Scene:
+def demo_scene(garment: str, duration: float = 18.0) -> Scene:
     """The demo's scene: the bundled garment at 6 cm spacing (about the paper's 403-vertex skirt)
     on the default female avatar, cotton shirting; one (linearised) Newton iteration per step of
     1/30 s, 1/15 s once the seams are closed (docs/dressing.md has the measurements)."""
@@ -65,7 +65,7 @@ def demo_scene(garment: str, duration: float = 8.0) -> Scene:
     return scene
 
 
-def run_demo(garment: str, out: str, duration: float = 8.0, progress=None) -> dict:
+def run_demo(garment: str, out: str, duration: float = 18.0, progress=None) -> dict:
     """Prepare the bundled `garment` (import, regularise, seams, mesh), dress it on the default
     avatar, and write out/pattern.png, out/<garment>.trj, out/<garment>.png and out/summary.json."""
     start = time.perf_counter()

@@ -6,7 +6,8 @@ from pathlib import Path
 
 
 class EfabricError(Exception):
-    """Base of every error the command line reports as one line with exit status 2."""
+    """Base of every error the command line reports as one line with exit status 2 (or its
+    `exit_status`)."""
 
     def __init__(self, problem: str, *, path: str | Path | None = None, item: str | None = None):
         self.problem = problem
@@ -38,6 +39,12 @@ class SolverDivergence(EfabricError):
 
 class FormatError(EfabricError):
     """A binary or text file is truncated, foreign or from a newer format version."""
+
+
+class CheckFailed(EfabricError):
+    """A run finished and wrote its results, but its final state fails a check (exit status 3)."""
+
+    exit_status = 3
 
 
 def config_error(ex, path: str | Path | None = None) -> ConfigError:

@@ -108,6 +108,7 @@ def test_raised_limits_let_a_run_through(tmp_path, efabric_cmd):
     scene.write_text(TINY)
     out = tmp_path / "out"
     run = efabric_cmd("simulate", scene, "-o", out, "--max-steps", "3", "--max-frames", "2",
-                      "--max-trajectory-gb", "0.001", "--max-memory-gb", "8", timeout=300)
-    assert run.returncode == 0, run.stderr
+                      "--max-trajectory-gb", "0.001", "--max-memory-gb", "8", "--allow-crossings",
+                      timeout=300)
+    assert run.returncode == 0, run.stderr  # 3 steps leave the seams open: --allow-crossings warns only
     assert (out / "tiny.trj").stat().st_size > 0 and (out / "summary.json").exists()

@@ -1,16 +1,19 @@
 """The demo's checks (issue 4) on the bundled garments and on a GarmentCode pattern: every seam
 closed, no cloth vertex inside the body, no intersecting cloth triangle pairs."""
 
+import json
+
 import numpy as np
 import pytest
 
 from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
+from efabric.cli.main import run
 from efabric.demo import demo_scene
 from efabric.garment.assemble import assemble_garment, place_garment
 from efabric.garment.dressing import dress
 from efabric.garment.garmentcode import garmentcode_garment
-from efabric.garment.job import PreparedGarment, garment_cloth, run_dressing
+from efabric.garment.job import PreparedGarment, run_dressing
 from efabric.garment.seaming import seam_gaps
 from efabric.lab.library import resolve_material
 from efabric.patterns.pipeline import prepare_garment
@@ -101,15 +104,14 @@ def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data
 
 
 @pytest.mark.slow
-def test_demo_skirt_ends_without_a_single_crossing():
-    # the demo's scene over the full 18 s (6 cm): two-way contact keeps the body's vertices off the
-    # cloth's triangles as well as the cloth's vertices off the body (docs/dressing.md, crossings)
-    scene = demo_scene("skirt", duration=18.0)
-    garment = PreparedGarment(*prepare_garment("skirt", spacing=scene.garment.spacing))
-    avatar = default_avatar("female")
-    cloth = garment_cloth(garment, avatar, resolve_material(scene.materials.default))
-    checks = dress(cloth, avatar.vertices, avatar.faces, scene.dressing, keep_frames=False).checks
-    assert checks["largest_seam_gap_m"] < 1e-3
+def test_the_demo_ends_without_a_single_crossing_and_exits_0(tmp_path, capsys):
+    # `efabric demo` as `make demo` runs it: the skirt over the default 18 s (6 cm); two-way contact
+    # keeps the body's vertices off the cloth's triangles as well as the cloth's vertices off the
+    # body (docs/dressing.md, crossings), so the final checks pass and the exit status is 0
+    assert run(["demo", "-o", str(tmp_path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["simulated_seconds"] == pytest.approx(18.0)
+    assert summary["largest_seam_gap_m"] < 1e-3 and summary["failed_checks"] == []
     kinds = ("cloth_edges_crossing_body", "body_edges_crossing_cloth", "cloth_edges_crossing_cloth",
              "cloth_vertices_inside_body")
-    assert {k: checks[k] for k in kinds} == dict.fromkeys(kinds, 0)
+    assert {k: summary[k] for k in kinds} == dict.fromkeys(kinds, 0)

@@ -189,8 +189,9 @@ def test_simulate_writes_the_placement_it_used(tmp_path, garment, avatar):
                      "[placement.skirt_front]\nrotation = 5.0\n")
     written = tmp_path / "placement.toml"
     run = subprocess.run([*EFABRIC, "simulate", str(scene), "-o", str(tmp_path / "out"), "--json",
-                          "--write-placement", str(written)], capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stderr
+                          "--write-placement", str(written), "--allow-crossings"], capture_output=True,
+                         text=True, timeout=600)
+    assert run.returncode == 0, run.stderr  # 0.05 s leaves the seams open: --allow-crossings warns only
     again = _scene(tmp_path, "[garment]\nspacing = 0.08\n" + written.read_text())
     assert scene_placements(again, garment, avatar) == scene_placements(load_scene(scene), garment, avatar)
     assert again.placement["skirt_front"].rotation == 5.0

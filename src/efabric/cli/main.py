@@ -2,7 +2,8 @@
 
 Exit status: 0 done; 1 an internal error, or a check that found problems (`seam check`); 2 a
 usage error, bad input or a file that cannot be read or written (one line `efabric: ...` on stderr);
-130 interrupted. `--debug` adds the traceback.
+3 a simulation that wrote its results but whose final state fails a check (crossings, cloth inside
+the body, open seams; `--allow-crossings` makes it a warning); 130 interrupted. `--debug` adds the traceback.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def _failure(err: BaseException) -> tuple[str, int]:
     if isinstance(err, typer.Abort):
         return "aborted", EXIT_FAILED
     if isinstance(err, EfabricError):
-        return err.message(), EXIT_ERROR
+        return err.message(), getattr(err, "exit_status", EXIT_ERROR)
     if isinstance(err, KeyboardInterrupt):  # a job may say what it kept, e.g. its partial trajectory
         return f"interrupted{' (' + one_line(str(err)) + ')' if str(err) else ''}", EXIT_INTERRUPTED
     if isinstance(err, MemoryError):

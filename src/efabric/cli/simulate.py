@@ -27,25 +27,43 @@ def _simulating(duration: float, label: str):
     return progress(label, duration, "{task.completed:.2f}/{task.total:.1f} s")
 
 
-def _report(summary: dict, out: Path, as_json: bool, pattern_png: bool = False) -> None:
-    """The summary (selected figures, or all as JSON) and the files written."""
+ALLOW_CROSSINGS = typer.Option(
+    False, "--allow-crossings", help="Warn, instead of exiting with status 3, when the final state fails "
+    "a check (crossings, cloth inside the body, a seam open by 1 mm or more).")
+
+
+def _report(summary: dict, out: Path, as_json: bool, allow_crossings: bool, source: Path | None = None,
+            pattern_png: bool = False) -> None:
+    """The summary (selected figures, or all as JSON) and the files written; then CheckFailed (exit
+    status 3) naming the failed checks, or a warning with --allow-crossings."""
+    import warnings
+
+    from efabric.errors import CheckFailed
+
     files = ([out / "pattern.png"] if pattern_png else []) + [
         out / summary.get("trajectory", f"{summary['garment']}.trj"),
         out / summary.get("picture", f"{summary['garment']}.png"), out / "summary.json"]
     lines = [f"{k:36s} {summary[k]}" for k in SUMMARY_KEYS if k in summary]
     emit(summary, as_json, lines, files=files)
+    failed = summary.get("failed_checks", [])
+    if failed:
+        problem = f"the final state fails its checks: {', '.join(failed)} (results in {out})"
+        if not allow_crossings:
+            raise CheckFailed(problem + "; --allow-crossings: warn only", path=source)
+        warnings.warn(problem, UserWarning, stacklevel=1)
 
 
 def demo(
     out: Path = typer.Option(Path("out"), "-o", "--out", help="Folder for the results."),
     garment: Garment = typer.Option(Garment.skirt, help="Bundled garment."),
-    duration: float = typer.Option(8.0, help="Simulated seconds (seam joining, then draping)."),
+    duration: float = typer.Option(18.0, help="Simulated seconds (seam joining, then draping)."),
     garmentcode: Path | None = typer.Option(
         None, "--garmentcode", help="Dress this GarmentCode specification (JSON) instead, on --body."),
     body: Path | None = typer.Option(
         None, "--body", help="Body mesh for --garmentcode: a GarmentCode body (metres, y up)."),
     lift: float = typer.Option(0.1, help="With --garmentcode: raise every panel by this much, m."),
     as_json: bool = JSON_SUMMARY,
+    allow_crossings: bool = ALLOW_CROSSINGS,
 ) -> None:
     """Run the main job: bundled garment -> seamed, meshed pieces -> dressed on the default avatar.
 
@@ -63,7 +81,7 @@ def demo(
             summary = run_demo(garment.value, str(out), duration, progress=tick)
         else:
             summary = run_garmentcode_demo(garmentcode, body, str(out), duration, lift=lift, progress=tick)
-    _report(summary, out, as_json, pattern_png=garmentcode is None)
+    _report(summary, out, as_json, allow_crossings, garmentcode, pattern_png=garmentcode is None)
 
 
 def _check_demo_options(out: Path, duration: float, lift: float) -> None:
@@ -96,6 +114,7 @@ def simulate(
     write_placement: Path | None = typer.Option(
         None, "--write-placement", help="Write every piece's placement, in the scene's \\[placement] "
         "syntax, to this file (before the run)."),
+    allow_crossings: bool = ALLOW_CROSSINGS,
 ) -> None:
     """Run a scene: dress its garment on its avatar, write the trajectory and a summary.
 
@@ -134,7 +153,7 @@ def simulate(
         if err.path is not None:
             raise
         raise ConfigError(err.problem, path=scene_file, item=err.item) from None
-    _report(summary, out, as_json)
+    _report(summary, out, as_json, allow_crossings, scene_file)
 
 
 def register(app: typer.Typer) -> None:

@@ -292,6 +292,25 @@ def final_checks(sim: DressingSimulation) -> dict:
     }
 
 
+SEAM_GAP_LIMIT = 1e-3  # m: a seam is closed when its partners are nearer than this
+CROSSING_CHECKS = {
+    "cloth_vertices_inside_body": "cloth vertices inside the body",
+    "cloth_edges_crossing_body": "cloth edges crossing body triangles",
+    "body_edges_crossing_cloth": "body edges crossing cloth triangles",
+    "cloth_edges_crossing_cloth": "cloth edges crossing cloth triangles",
+}
+
+
+def failed_checks(checks: dict) -> list[str]:
+    """The final checks (`final_checks`) that fail, one phrase each: a seam open by 1 mm or more, any
+    cloth vertex inside the body, any crossing of the three kinds."""
+    failed = [f"{checks[k]} {label}" for k, label in CROSSING_CHECKS.items() if checks.get(k, 0) > 0]
+    gap = checks.get("largest_seam_gap_m", 0.0)
+    if gap >= SEAM_GAP_LIMIT:
+        failed.insert(0, f"a seam open by {1e3 * gap:.1f} mm")
+    return failed
+
+
 def dress(cloth: GarmentCloth, body_vertices: np.ndarray, body_faces: np.ndarray,
           settings: DressingSettings | None = None, observers: list[Observer] | tuple = (),
           keep_frames: bool = True) -> DressingResult:

@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from efabric.errors import ConfigError, EfabricError, MaterialError, config_error
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
-from efabric.garment.dressing import DressingSimulation, final_checks
+from efabric.garment.dressing import DressingSimulation, failed_checks, final_checks
 from efabric.garment.placement import Placement, grain_frame, placement_from_entry
 from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
@@ -320,6 +320,7 @@ def run_dressing(
         "newton_iterations": sim.newton,
         "seam_pairs": int(len(sim.original_pairs)),
         **checks,
+        "failed_checks": failed_checks(checks),
         "time_split_s": {k: round(v, 3) for k, v in sim.timings.items()},
         "trajectory": trj.name,
         "picture": f"{label}.png",
