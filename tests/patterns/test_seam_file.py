@@ -20,10 +20,12 @@ names = st.text(min_size=0, max_size=12).filter(str.isprintable)
 ranges = st.builds(
     BoundaryRange, names, st.integers(0, 10**6), st.integers(0, 10**6), st.sampled_from([1, -1])
 )
+vertex_pairs = st.tuples(st.integers(0, 10**6), st.integers(0, 10**6)).filter(lambda t: t[0] != t[1])
 seam_files = st.builds(
     SeamFile,
     st.lists(st.builds(Seam, ranges, ranges, names), max_size=6),
     st.dictionaries(names, st.lists(st.integers(0, 10**6), min_size=1, max_size=5).map(tuple), max_size=4),
+    *[st.dictionaries(names, vertex_pairs, max_size=3)] * 2,
 )
 
 
@@ -40,6 +42,7 @@ def test_hand_written_file(tmp_path):
         "seam side front 0 12 +1 'back piece' 30 18 -1   # right side\n"
         "seam hem front 12 13 1 front 14 15 +1\n"
         "belt front 0 3 5\n"
+        "fold front 22 23\ngrain front 23 22\n"
     )
     data = read_seam_file(path)
     assert data.seams[0] == Seam(
@@ -47,6 +50,7 @@ def test_hand_written_file(tmp_path):
     )
     assert data.seams[1].a.direction == 1
     assert data.belt == {"front": (0, 3, 5)}
+    assert data.folds == {"front": (22, 23)} and data.grains == {"front": (23, 22)}
     write_seam_file(tmp_path / "again.seam", data)
     assert read_seam_file(tmp_path / "again.seam") == data
 
@@ -60,6 +64,10 @@ def test_hand_written_file(tmp_path):
         ("seam s a -3 1 +1 b 0 1 +1\n", "start -3 is negative"),
         ("belt a 1\nbelt a 2\n", "line 2: belt points of 'a' given twice"),
         ("stitch a b\n", "unknown line kind 'stitch'"),
+        ("fold a 1\n", "line 1: a fold line has 3 fields"),
+        ("fold a 1 2\nfold a 3 4\n", "line 2: the fold of 'a' given twice"),
+        ("grain a 4 4\n", "a grain runs between two different vertices"),
+        ("grain a 4 x\n", "vertex 'x' is not a whole number"),
         ("seam 'open a 0 1 +1 b 0 1 +1\n", "cannot split"),
     ],
 )

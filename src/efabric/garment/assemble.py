@@ -78,7 +78,8 @@ def assemble_garment(
 def seam_vertex_pairs(
     meshes: Mapping[str, PieceMesh], seams: Sequence[Seam], offsets: Mapping[str, int]
 ) -> np.ndarray:
-    """Global node pairs (s, 2) sewn together: vertex k of range a with vertex k of range b."""
+    """Global node pairs (s, 2) sewn together: vertex k of range a with vertex k of range b (a
+    vertex paired with itself left out)."""
     pairs = []
     for seam in seams:
         for r in (seam.a, seam.b):
@@ -97,6 +98,7 @@ def seam_vertex_pairs(
     if not pairs:
         return np.zeros((0, 2), dtype=np.int64)
     out = np.concatenate(pairs).astype(np.int64)
+    out = out[out[:, 0] != out[:, 1]]  # a dart's tip, where both legs end, is sewn to nothing
     return np.unique(np.sort(out, axis=1), axis=0) if len(out) else out
 
 

@@ -7,8 +7,11 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from efabric.errors import PatternError
 from efabric.patterns.mesh import PieceMesh, mesh_piece
+from efabric.patterns.operations import _with_pieces
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.regularise import regularise_pattern
 from efabric.patterns.seam_file import read_seam_file
@@ -60,20 +63,51 @@ def import_pattern(
 ) -> tuple[Pattern, list[Seam], UnfoldReport | None]:
     """Pattern files -> regularised pieces and seams: read (`read_pattern_files`), add the seams and
     belt points of a .seam file whose indices refer to the outlines as read, unfold every piece with
-    a mirror line or internal line `unfold` on its outline, regularise (`regularise_pattern`)."""
+    a mirror line or internal line `unfold` on its outline, or the pieces the .seam file's `fold`
+    records name about those outline stretches, regularise (`regularise_pattern`)."""
+    from efabric.patterns.unfold import FOLD_EDGE, unfold_pieces
+
     pattern, seams = read_pattern_files(files, units, size)
+    folds = {}
     if seam_file is not None:
         data = read_seam_file(seam_file)
         seams = seams + data.seams
         for piece, points in data.belt.items():
             pattern = set_belt_points(pattern, piece, points)
+        for name, ends in data.grains.items():
+            a, b = _outline_points(pattern, name, ends, "grain", seam_file)
+            d = (b - a) / np.hypot(*(b - a))
+            grained = [p.with_(grain=(float(d[0]), float(d[1])), grain_line=np.array([a, b]))
+                       if p.name == name else p for p in pattern.pieces]
+            pattern = _with_pieces(pattern, grained)
+        folds = {name: _outline_points(pattern, name, ends, "fold", seam_file)
+                 for name, ends in data.folds.items()}
     report = None
-    if unfold is not None:
-        from efabric.patterns.unfold import unfold_pieces
-
+    if folds and unfold is not None:
+        raise PatternError(f"the seam file gives folds: unfold about them or about {unfold!r}, not both",
+                           path=seam_file)
+    if folds:
+        try:
+            pattern, seams, report = unfold_pieces(pattern, seams, list(folds), FOLD_EDGE, folds)
+        except PatternError as err:
+            raise PatternError(err.problem, path=seam_file, item=err.item) from None
+    elif unfold is not None:
         pattern, seams, report = unfold_pieces(pattern, seams, None, unfold)
     pattern, seams = regularise_pattern(pattern, seams, corner_angle, points_per_side, spacing, grading)
     return pattern, seams, report
+
+
+def _outline_points(pattern: Pattern, name: str, ends: tuple[int, int], kind: str,
+                    seam_file: str | Path) -> np.ndarray:
+    """The (2, 2) outline points of a seam file's `fold` or `grain` record NAME START END."""
+    if name not in pattern.names():
+        raise PatternError(f"{kind} of a piece the pattern does not have "
+                           f"(pieces: {', '.join(pattern.names())})", path=seam_file, item=name)
+    outline = pattern.piece(name).outline
+    if max(ends) >= len(outline):
+        raise PatternError(f"{kind} {ends[0]}-{ends[1]}: the outline has vertices 0..{len(outline) - 1}",
+                           path=seam_file, item=name)
+    return np.asarray(outline[list(ends)], dtype=float)
 
 
 def prepare_pattern(

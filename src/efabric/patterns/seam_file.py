@@ -2,8 +2,13 @@
 
     seam NAME PIECE_A START_A END_A DIR_A PIECE_B START_B END_B DIR_B
     belt PIECE INDEX INDEX ...
+    fold PIECE START END
+    grain PIECE FROM TO
 
-Indices are 0-based outline vertices; DIR is +1 (increasing index) or -1.
+Indices are 0-based outline vertices; DIR is +1 (increasing index) or -1. For files that mark no
+fold or grain line (generic CAD DXF): a `fold` says the piece is a half cut on the fold along its
+straight outline stretch through vertices START and END, which the import unfolds; a `grain` says
+the warp runs from vertex FROM towards vertex TO (up the garment: placement puts TO's end on top).
 """
 
 from __future__ import annotations
@@ -16,15 +21,19 @@ from efabric.errors import FormatError
 from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.textfile import read_text, write_text
 
-HEADER = "# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
+HEADER = ("# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
+          " | fold PIECE START END | grain PIECE FROM TO")
 
 
 @dataclass
 class SeamFile:
-    """Seams in file order and belt/sleeve points per piece."""
+    """Seams in file order, belt/sleeve points per piece, fold ends (START, END) and grain
+    (FROM, TO) vertices per piece."""
 
     seams: list[Seam] = field(default_factory=list)
     belt: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    folds: dict[str, tuple[int, int]] = field(default_factory=dict)
+    grains: dict[str, tuple[int, int]] = field(default_factory=dict)
 
 
 def _name(text: str, what: str) -> str:
@@ -51,6 +60,9 @@ def format_seam_file(data: SeamFile, comments: dict[str, str] | None = None) -> 
     for piece, points in data.belt.items():
         if points:
             lines.append(" ".join(["belt", _name(piece, "piece name"), *map(str, points)]))
+    for kind, records in (("fold", data.folds), ("grain", data.grains)):
+        for piece, (start, end) in records.items():
+            lines.append(f"{kind} {_name(piece, 'piece name')} {start} {end}")
     return "\n".join(lines) + "\n"
 
 
@@ -103,8 +115,19 @@ def parse_seam_file(text: str, path: str | Path = "") -> SeamFile:
             if args[0] in data.belt:
                 raise err(f"belt points of {args[0]!r} given twice")
             data.belt[args[0]] = tuple(_int(w, "belt point", err) for w in args[1:])
+        elif kind in ("fold", "grain"):
+            if len(args) != 3:
+                raise err(f"a {kind} line has 3 fields after '{kind}' (PIECE and two vertices), "
+                          f"found {len(args)}")
+            records = data.folds if kind == "fold" else data.grains
+            if args[0] in records:
+                raise err(f"the {kind} of {args[0]!r} given twice")
+            ends = (_int(args[1], "vertex", err), _int(args[2], "vertex", err))
+            if ends[0] == ends[1]:
+                raise err(f"a {kind} runs between two different vertices")
+            records[args[0]] = ends
         else:
-            raise err(f"unknown line kind {kind!r} (expected 'seam' or 'belt')")
+            raise err(f"unknown line kind {kind!r} (expected 'seam', 'belt', 'fold' or 'grain')")
     return data
 
 

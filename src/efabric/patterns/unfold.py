@@ -23,6 +23,7 @@ from efabric.patterns.validate import segment_crossings
 
 # Points within this fraction of the piece's bounding-box diagonal of the fold line are on it.
 FOLD_TOLERANCE = 1e-4
+FOLD_EDGE = "fold edge"  # the `line` of a fold given by its outline end points (a seam file's `fold`)
 
 
 class NotOnOutline(PatternError):
@@ -35,6 +36,8 @@ def _size(piece: Piece) -> float:
 
 def line_label(line: str) -> str:
     """How messages name a fold line: `the mirror line` or `internal line 'NAME'`."""
+    if line == FOLD_EDGE:
+        return "the fold"
     return "the mirror line" if line == "mirror" else f"internal line {line!r}"
 
 
