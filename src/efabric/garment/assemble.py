@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from efabric.errors import ConfigError, PatternError
 from efabric.garment.placement import Placement, place_piece
+from efabric.garment.wrapping import wrap_pieces
 from efabric.patterns.mesh import PieceMesh
 from efabric.patterns.seams import Seam
 from efabric.physics.material import Material
@@ -105,8 +106,17 @@ def seam_vertex_pairs(
 def place_garment(
     meshes: Mapping[str, PieceMesh], placements: Mapping[str, Placement], avatar
 ) -> dict[str, np.ndarray]:
-    """3D node positions of every piece from its placement around the avatar."""
+    """3D node positions of every piece from its placement around the avatar; pieces placed by a
+    transform and wrapped (without an extent of their own) are bent around the body together
+    (`wrapping.wrap_pieces`: along an arm around it, else around the torso)."""
     missing = [n for n in meshes if n not in placements]
     if missing:
         raise ConfigError(f"no placement for pieces: {', '.join(missing)}")
-    return {n: place_piece(m.vertices, m.grain, placements[n], avatar) for n, m in meshes.items()}
+    together = {n for n in meshes if placements[n].transform is not None and placements[n].wrap
+                and not placements[n].extent}
+    out = {n: place_piece(m.vertices, m.grain, replace(placements[n], wrap=False) if n in together
+                          else placements[n], avatar) for n, m in meshes.items()}
+    if together:
+        out |= wrap_pieces({n: out[n] for n in together}, {n: placements[n].clearance for n in together},
+                           avatar)
+    return out

@@ -34,12 +34,13 @@ def garmentcode_garment(
     seams at shoulder height, so the seam springs would press the straps onto the body; a lift
     (0.1 m for the pencil dress on mean_all) lets them meet above the shoulders, then it drops.
     With `wrap` (a clearance, m) the panels facing front or back (normal within 30 degrees of
-    the y axis) are then bent around the body at that clearance (`wrap_around_body`). `lift` and
+    the y axis) are then bent around the body part they lie over at that clearance, when placed
+    (`wrapping.wrap_pieces`: sleeves around the arm, the others around the torso). `lift` and
     `wrap` may be given per panel (mappings from panel names; panels not named: no lift, flat)."""
     gc = load_garmentcode(spec)
     pattern, seams = regularise_pattern(gc.pattern, gc.seams, spacing=spacing)
     meshes = {p.name: mesh_piece(p, min_angle, edge_length=spacing) for p in pattern.pieces}
-    transforms, wrapped = {}, {}
+    placements = {}
     for name, mesh in meshes.items():
         if tuple(mesh.grain) != (0.0, 1.0):
             # Placement transforms act on grain-frame coordinates; GarmentCode panels have none
@@ -48,29 +49,14 @@ def garmentcode_garment(
         t = np.eye(4)
         t[:3, :3] = Y_UP_TO_Z_UP @ panel.matrix()
         t[:3, 3] = Y_UP_TO_Z_UP @ np.asarray(panel.translation) + (0.0, 0.0, _of(lift, name, 0.0))
-        transforms[name] = t
-        if _of(wrap, name, None) is not None and abs(t[1, 2]) > FACING:  # normal A R (0, 0, 1) near y
-            wrapped[name] = mesh.vertices @ t[:3, :2].T + t[:3, 3]
-    extent = _extent(np.concatenate(list(wrapped.values()))) if wrapped else ()
-    placements = {
-        name: Placement(transform=tuple(map(tuple, t)), wrap=True, clearance=_of(wrap, name, None),
-                        extent=extent)
-        if name in wrapped else Placement(transform=tuple(map(tuple, t)))
-        for name, t in transforms.items()
-    }
+        clearance = _of(wrap, name, None)
+        if clearance is not None and abs(t[1, 2]) > FACING:  # normal A R (0, 0, 1) near y
+            placements[name] = Placement(transform=tuple(map(tuple, t)), wrap=True, clearance=clearance)
+        else:
+            placements[name] = Placement(transform=tuple(map(tuple, t)))
     return PreparedGarment(pattern, seams, meshes), placements
 
 
 def _of(value, name: str, default):
     """A per-panel setting: the value itself, or the mapping's entry for the panel."""
     return value.get(name, default) if isinstance(value, Mapping) else value
-
-
-def _extent(points: np.ndarray, step: float = 0.01) -> tuple[tuple[float, float, float], ...]:
-    """Rows (z, x_low, x_high): the x extent of 3D points in bands `step` m high."""
-    band = np.floor(points[:, 2] / step).astype(np.int64)
-    rows = []
-    for b in np.unique(band):
-        x = points[band == b, 0]
-        rows.append(((b + 0.5) * step, float(x.min()), float(x.max())))
-    return tuple(rows)
