@@ -14,8 +14,9 @@ from pydantic import ValidationError
 
 from efabric.errors import ConfigError, EfabricError, MaterialError, config_error
 from efabric.garment.assemble import GarmentCloth, assemble_garment, place_garment
+from efabric.garment.auto_placement import automatic_placements
 from efabric.garment.dressing import DressingSimulation, failed_checks, final_checks
-from efabric.garment.placement import Placement, grain_frame, placement_from_entry
+from efabric.garment.placement import Placement, placement_from_entry
 from efabric.garment.render import render_dressed
 from efabric.garment.scene import Scene
 from efabric.io.animation import Topology
@@ -27,8 +28,6 @@ from efabric.patterns.pieces import Pattern
 from efabric.patterns.seams import Seam
 from efabric.physics.material import Material
 from efabric.physics.simulation import Observer, Progress, Simulation
-
-RING_EASE = 1.1  # ellipse perimeter / summed piece widths for pieces placed around the body
 
 # Rough peak memory of a dressing run (docs/reliability.md, "Cost estimate"): per cloth vertex the
 # state, forces, three block-sparse Jacobians (about 20 3x3 blocks a row: membrane neighbours and
@@ -176,26 +175,11 @@ def scene_materials(scene: Scene, garment: PreparedGarment, base: Path | None = 
 
 
 def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]:
-    """Slots from piece names: *front* / *back* at the waist (skirts) or above the shoulders
-    (dresses: the top at the neck, so the shoulder seams meet over the shoulders, not through
-    the body); bands (*band*) wrap around with their front part centred on the front.
-
-    Front and back share one ellipse, at least RING_EASE times their widest rows long, so that
-    a flared hem does not overlap itself at the sides."""
-    out: dict[str, Placement] = {}
-    top, offset = ("neck", 0.01) if any("dress" in n for n in garment.meshes) else ("waist", 0.0)
-    widths = {n: float(np.ptp(grain_frame(m.vertices, m.grain)[:, 0])) for n, m in garment.meshes.items()}
-    girth = RING_EASE * sum(w for n, w in widths.items() if "band" not in n.lower())
-    for name, mesh in garment.meshes.items():
-        lower = name.lower()
-        if "band" in lower:
-            p = grain_frame(mesh.vertices, mesh.grain)
-            height = float(np.ptp(p[:, 1]))
-            out[name] = Placement("around", "waist", offset=height, clearance=0.02,
-                                  anchor=_front_anchor(garment, name))
-        else:
-            out[name] = Placement("back" if "back" in lower else "front", top, offset=offset, girth=girth)
-    return out
+    """Slots from the pieces' names, DXF categories and seams (`auto_placement`): sleeves and
+    trouser legs on their limbs, bands and collars around, front and back torso pieces at the
+    waist or, sewn at the shoulders, from the neck."""
+    categories = {p.name: p.category for p in garment.pattern.pieces} if garment.pattern else {}
+    return automatic_placements(garment.meshes, garment.seams, categories)
 
 
 def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str, Placement]:
@@ -216,18 +200,6 @@ def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str
                               f"{', '.join(sorted(avatar.landmarks))})", item=f"placement.{name}.landmark")
         placements[name] = placed
     return placements
-
-
-def _front_anchor(garment: PreparedGarment, name: str) -> float | None:
-    """Grain-frame x of the middle of `name`'s range sewn to a front piece."""
-    mesh = garment.meshes[name]
-    p = grain_frame(mesh.vertices, mesh.grain)
-    for seam in garment.seams:
-        for own, other in ((seam.a, seam.b), (seam.b, seam.a)):
-            if own.piece == name and "front" in other.piece.lower():
-                idx = mesh.boundary[own.indices(len(mesh.boundary))]
-                return float(0.5 * (p[idx, 0].min() + p[idx, 0].max()))
-    return None
 
 
 def garment_cloth(
