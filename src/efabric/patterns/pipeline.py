@@ -11,7 +11,7 @@ import numpy as np
 
 from efabric.errors import PatternError
 from efabric.patterns.mesh import PieceMesh, mesh_piece
-from efabric.patterns.operations import _with_pieces
+from efabric.patterns.operations import _with_pieces, delete_piece, mirror_piece
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.regularise import regularise_pattern
 from efabric.patterns.seam_file import read_seam_file
@@ -62,15 +62,28 @@ def import_pattern(
     grading: float | None = 1.5,
 ) -> tuple[Pattern, list[Seam], UnfoldReport | None]:
     """Pattern files -> regularised pieces and seams: read (`read_pattern_files`), add the seams and
-    belt points of a .seam file whose indices refer to the outlines as read, unfold every piece with
+    belt points of a .seam file whose indices refer to the outlines as read (its pieces dropped and
+    mirrored copies added first; `unfold.mirror_twins`: seams on a mirrored piece get twins on its
+    copy), unfold every piece with
     a mirror line or internal line `unfold` on its outline, or the pieces the .seam file's `fold`
     records name about those outline stretches, regularise (`regularise_pattern`)."""
-    from efabric.patterns.unfold import FOLD_EDGE, unfold_pieces
+    from efabric.patterns.unfold import FOLD_EDGE, mirror_twins, unfold_pieces
 
     pattern, seams = read_pattern_files(files, units, size)
-    folds = {}
+    folds, mirrors = {}, {}
     if seam_file is not None:
         data = read_seam_file(seam_file)
+        for name in data.drops:
+            if name not in pattern.names():
+                raise PatternError(f"drop of a piece the pattern does not have (pieces: "
+                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            pattern, seams = delete_piece(pattern, seams, name)
+        mirrors = data.mirrors
+        for new, name in mirrors.items():
+            if name not in pattern.names():
+                raise PatternError(f"mirror of a piece the pattern does not have (pieces: "
+                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            pattern = mirror_piece(pattern, [], name, "grain", new)[0]
         seams = seams + data.seams
         for piece, points in data.belt.items():
             pattern = set_belt_points(pattern, piece, points)
@@ -83,6 +96,7 @@ def import_pattern(
         folds = {name: _outline_points(pattern, name, ends, "fold", seam_file)
                  for name, ends in data.folds.items()}
     report = None
+    raw, sizes = list(seams), {p.name: len(p.outline) for p in pattern.pieces}
     if folds and unfold is not None:
         raise PatternError(f"the seam file gives folds: unfold about them or about {unfold!r}, not both",
                            path=seam_file)
@@ -93,6 +107,8 @@ def import_pattern(
             raise PatternError(err.problem, path=seam_file, item=err.item) from None
     elif unfold is not None:
         pattern, seams, report = unfold_pieces(pattern, seams, None, unfold)
+    if mirrors:
+        seams = seams + mirror_twins(raw, seams[: len(raw)], mirrors, sizes, report)
     pattern, seams = regularise_pattern(pattern, seams, corner_angle, points_per_side, spacing, grading)
     return pattern, seams, report
 

@@ -4,11 +4,15 @@
     belt PIECE INDEX INDEX ...
     fold PIECE START END
     grain PIECE FROM TO
+    mirror PIECE NEW
+    drop PIECE
 
 Indices are 0-based outline vertices; DIR is +1 (increasing index) or -1. For files that mark no
 fold or grain line (generic CAD DXF): a `fold` says the piece is a half cut on the fold along its
 straight outline stretch through vertices START and END, which the import unfolds; a `grain` says
 the warp runs from vertex FROM towards vertex TO (up the garment: placement puts TO's end on top).
+A `mirror` adds NEW, the mirror image of PIECE about its grain line (the other sleeve: vertex i of
+PIECE is vertex (n - i) mod n of NEW); a `drop` leaves out a piece the garment does not use.
 """
 
 from __future__ import annotations
@@ -22,18 +26,20 @@ from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.textfile import read_text, write_text
 
 HEADER = ("# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
-          " | fold PIECE START END | grain PIECE FROM TO")
+          " | fold PIECE START END | grain PIECE FROM TO | mirror PIECE NEW | drop PIECE")
 
 
 @dataclass
 class SeamFile:
     """Seams in file order, belt/sleeve points per piece, fold ends (START, END) and grain
-    (FROM, TO) vertices per piece."""
+    (FROM, TO) vertices per piece, mirrored copies (NEW -> PIECE) and pieces left out."""
 
     seams: list[Seam] = field(default_factory=list)
     belt: dict[str, tuple[int, ...]] = field(default_factory=dict)
     folds: dict[str, tuple[int, int]] = field(default_factory=dict)
     grains: dict[str, tuple[int, int]] = field(default_factory=dict)
+    mirrors: dict[str, str] = field(default_factory=dict)
+    drops: list[str] = field(default_factory=list)
 
 
 def _name(text: str, what: str) -> str:
@@ -63,6 +69,9 @@ def format_seam_file(data: SeamFile, comments: dict[str, str] | None = None) -> 
     for kind, records in (("fold", data.folds), ("grain", data.grains)):
         for piece, (start, end) in records.items():
             lines.append(f"{kind} {_name(piece, 'piece name')} {start} {end}")
+    for new, piece in data.mirrors.items():
+        lines.append(f"mirror {_name(piece, 'piece name')} {_name(new, 'piece name')}")
+    lines += [f"drop {_name(piece, 'piece name')}" for piece in data.drops]
     return "\n".join(lines) + "\n"
 
 
@@ -126,8 +135,19 @@ def parse_seam_file(text: str, path: str | Path = "") -> SeamFile:
             if ends[0] == ends[1]:
                 raise err(f"a {kind} runs between two different vertices")
             records[args[0]] = ends
+        elif kind == "mirror":
+            if len(args) != 2:
+                raise err(f"a mirror line has 2 fields after 'mirror' (PIECE and NEW), found {len(args)}")
+            if args[1] in data.mirrors or args[1] == args[0]:
+                raise err(f"the mirrored piece {args[1]!r} is named twice")
+            data.mirrors[args[1]] = args[0]
+        elif kind == "drop":
+            if len(args) != 1:
+                raise err(f"a drop line names one piece, found {len(args)} fields")
+            data.drops.append(args[0])
         else:
-            raise err(f"unknown line kind {kind!r} (expected 'seam', 'belt', 'fold' or 'grain')")
+            raise err(f"unknown line kind {kind!r} (expected 'seam', 'belt', 'fold', 'grain', 'mirror' or "
+                      "'drop')")
     return data
 
 

@@ -411,6 +411,28 @@ def unfold_pieces(
     return _with_pieces(pattern, pieces), new_seams + twins, report
 
 
+def mirror_twins(raw: list[Seam], placed: list[Seam], mirrors: dict[str, str], sizes: dict[str, int],
+                 report: UnfoldReport | None) -> list[Seam]:
+    """Twins on mirrored copies (`mirrors`: copy -> source, outline i of a source of n vertices
+    being (n - i) mod n of its copy): a seam whose ranges lie on sources, or on a source and a
+    piece unfolded here, sews the copies and the unfolded pieces' other halves. `raw` are the seams
+    as read, `placed` the same seams after unfolding (`sizes`: outline lengths as read)."""
+    copy_of = {source: new for new, source in mirrors.items()}
+    unfolded = report.unfolded if report is not None else {}
+    taken = {s.name for s in placed}
+    twins = []
+    for seam, moved in zip(raw, placed, strict=True):
+        ends = ((seam.a, moved.a), (seam.b, moved.b))
+        if not any(r.piece in copy_of for r, _ in ends) or not all(
+                r.piece in copy_of or r.piece in unfolded for r, _ in ends):
+            continue
+        a, b = (replace(r, piece=copy_of[r.piece], start=(-r.start) % sizes[r.piece],
+                        end=(-r.end) % sizes[r.piece], direction=-r.direction) if r.piece in copy_of
+                else mirror_range(m, unfolded[r.piece]) for r, m in ends)
+        twins.append(Seam(a, b, _twin_name(seam.name, taken)))
+    return twins
+
+
 def _source_lines(project, directory, names: list[str], line: str) -> dict[str, list[np.ndarray]]:
     """Internal lines named `line` of the pieces `names`, from the project's source file (the
     project does not keep internal lines)."""
