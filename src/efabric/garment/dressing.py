@@ -13,6 +13,7 @@ from efabric.garment.seaming import MergeResult, SeamSprings, merge_pairs, seam_
 from efabric.garment.settings import DressingSettings
 from efabric.io.animation import Animation, Topology
 from efabric.physics.collision.body import BodyCollider
+from efabric.physics.collision.body_edges import BodyEdgeRepulsion
 from efabric.physics.collision.body_faces import BodyFaceRepulsion
 from efabric.physics.collision.checks import (
     count_intersecting_triangle_pairs,
@@ -101,8 +102,10 @@ class DressingSimulation(Simulation):
                                       s.seams.reach))
         faces = BodyFaceRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
                                   s.collision.thickness)
-        forces.append(faces)
-        handlers = [faces]
+        ridges = BodyEdgeRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
+                                   s.collision.thickness)
+        forces += [faces, ridges]
+        handlers = [faces, ridges]
         self.layers = None
         if s.collision.self_collision:
             layers = SelfCollider(model, s.collision.thickness)
