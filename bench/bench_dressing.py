@@ -9,6 +9,9 @@ process's CPU time is printed beside the wall time, as the machine may be shared
 
 Run: .venv/bin/python bench/bench_dressing.py [--garment skirt --garment dress] [--spacing 0.06]
      [--duration 18] [--json]
+     .venv/bin/python bench/bench_dressing.py --example all [--spacing 0.03] [--duration 12]
+     (the example scenes of examples/, issue 13's real patterns: as shipped, or finer / longer;
+     their data from ../shared or $EFABRIC_SHARED)
      .venv/bin/python bench/bench_dressing.py --large   (a ~10,000-vertex dress on a ~20,000-
      triangle avatar, a short run: wall time per simulated second)
      --cpu-split: the phases in CPU seconds too (cProfile with a CPU clock, about 15 % slower):
@@ -20,15 +23,20 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
+import os
 import pstats
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from efabric.avatar.parametric import default_avatar, female, generate_body
 from efabric.demo import demo_scene
-from efabric.garment.job import PreparedGarment, run_dressing
+from efabric.garment.job import PreparedGarment, run_dressing, scene_avatar, scene_garment
 from efabric.patterns.pipeline import prepare_garment
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from scenes import EXAMPLES, example_name, load_example, scene_files  # noqa: E402
 
 LARGE_SPACING = 0.0128  # the dress at this spacing has about 10,000 vertices
 LARGE_BODY_SPACING = 0.0152  # the parametric female at about 20,000 triangles (bench_collision)
@@ -60,20 +68,38 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
     scene.simulation.newton_iterations = newton
     scene.simulation.drape_time_step = drape_dt
     pattern, seams, meshes = prepare_garment(garment, spacing=spacing)
-    avatar = avatar or default_avatar("female")
+    return run_row(garment, scene, PreparedGarment(pattern, seams, meshes),
+                   avatar or default_avatar("female"), profile)
+
+
+def bench_example(path: Path, shared: Path, spacing: float | None, duration: float | None,
+                  profile: bool = False) -> dict:
+    """An example scene (examples/NAME/scene*.toml) as shipped, or finer / longer."""
+    scene = load_example(path, shared)
+    scene.garment.spacing = spacing or scene.garment.spacing
+    scene.simulation.duration = duration or scene.simulation.duration
+    base = path.parent
+    return run_row(example_name(path), scene, scene_garment(scene, base), scene_avatar(scene, base), profile,
+                   base)
+
+
+def run_row(label: str, scene, garment: PreparedGarment, avatar, profile: bool = False,
+            base: Path | None = None) -> dict:
+    """Dress `garment` on `avatar` by `scene` in a temporary folder: the bench's figures."""
+    spacing = scene.garment.spacing
     profiler = cProfile.Profile(time.process_time) if profile else None
     cpu = time.process_time()
     with tempfile.TemporaryDirectory() as out:
         if profiler:
             profiler.enable()
-        s = run_dressing(PreparedGarment(pattern, seams, meshes), avatar, scene, Path(out), label=garment)
+        s = run_dressing(garment, avatar, scene, Path(out), label=label.replace("/", "_"), base=base)
         if profiler:
             profiler.disable()
     cpu = time.process_time() - cpu
     split = s["time_split_s"]
     forces, collisions = split.get("forces", 0.0), split.get("collisions", 0.0)
     return {
-        "garment": garment,
+        "garment": label,
         "spacing_m": spacing,
         "vertices": s["vertices"],
         "triangles": s["triangles"],
@@ -90,6 +116,7 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
         "cloth_edges_crossing_body": s["cloth_edges_crossing_body"],
         "body_edges_crossing_cloth": s["body_edges_crossing_cloth"],
         "cloth_edges_crossing_cloth": s["cloth_edges_crossing_cloth"],
+        "failed_checks": s["failed_checks"],
         "time_s": {
             "collisions": round(collisions, 2),
             "forces_and_jacobians": round(forces, 2),
@@ -103,8 +130,11 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--garment", action="append", choices=["skirt", "dress"])
-    ap.add_argument("--spacing", type=float, default=0.06, help="pattern spacing, m")
-    ap.add_argument("--duration", type=float, default=18.0, help="simulated seconds")
+    ap.add_argument("--example", action="append", metavar="NAME",
+                    help="an example scene (examples/NAME/scene.toml; NAME/VARIANT for scene_VARIANT.toml; "
+                    "'all'), at its own spacing and duration unless given")
+    ap.add_argument("--spacing", type=float, default=None, help="pattern spacing, m (bundled garments: 0.06)")
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds (bundled garments: 18)")
     ap.add_argument("--newton", type=int, default=1, help="Newton iterations per step at most")
     ap.add_argument("--dt", type=float, default=1 / 30, help="time step while seams close, s")
     ap.add_argument("--drape-dt", type=float, default=1 / 15, help="time step once the seams are closed, s")
@@ -113,22 +143,31 @@ def main() -> None:
     ap.add_argument("--cpu-split", action="store_true", help="the phases in CPU seconds too (cProfile)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    settings = dict(duration=args.duration, newton=args.newton, drape_dt=args.drape_dt, dt=args.dt,
+    settings = dict(duration=args.duration or 18.0, newton=args.newton, drape_dt=args.drape_dt, dt=args.dt,
                     solver=args.solver, profile=args.cpu_split)
-    if args.large:
+    if args.example:
+        shared = Path(os.environ.get("EFABRIC_SHARED", EXAMPLES.parents[1] / "shared"))
+        paths = {example_name(p): p for p in scene_files()}
+        names = list(paths) if "all" in args.example else args.example
+        unknown = [n for n in names if n not in paths]
+        if unknown:
+            ap.error(f"no example {unknown[0]!r} (examples: {', '.join(paths)})")
+        rows = [bench_example(paths[n], shared, args.spacing, args.duration, args.cpu_split) for n in names]
+    elif args.large:
         body = generate_body(female(), spacing=LARGE_BODY_SPACING)
         rows = [bench("dress", LARGE_SPACING, avatar=body, **settings)]
     else:
-        rows = [bench(g, args.spacing, **settings) for g in args.garment or ["skirt", "dress"]]
+        rows = [bench(g, args.spacing or 0.06, **settings) for g in args.garment or ["skirt", "dress"]]
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"{'garment':8} {'verts':>6} {'tris':>6} {'avatar':>7} {'sim s':>6} {'wall s':>7} {'wall/sim':>8} "
-          f"{'cpu s':>6} {'gap mm':>7} {'inside':>6} {'isect':>6} {'crossings c>b/b>c/c>c':>21}  "
-          "collisions / forces / solver / seams (s)")
+    width = max(8, *(len(r["garment"]) for r in rows))
+    print(f"{'garment':{width}} {'verts':>6} {'tris':>6} {'avatar':>7} {'sim s':>6} {'wall s':>7} "
+          f"{'wall/sim':>8} {'cpu s':>6} {'gap mm':>7} {'inside':>6} {'isect':>6} "
+          f"{'crossings c>b/b>c/c>c':>21}  collisions / forces / solver / seams (s)")
     for r in rows:
         t = r["time_s"]
-        print(f"{r['garment']:8} {r['vertices']:6d} {r['triangles']:6d} {r['avatar_triangles']:7d} "
+        print(f"{r['garment']:{width}} {r['vertices']:6d} {r['triangles']:6d} {r['avatar_triangles']:7d} "
               f"{r['simulated_s']:6.1f} {r['wall_s']:7.1f} {r['wall_per_simulated_s']:8.2f} "
               f"{r['cpu_s']:6.1f} "
               f"{1e3 * r['largest_seam_gap_m']:7.2f} {r['inside_body']:6d} {r['intersecting_pairs']:6d} "
@@ -138,7 +177,7 @@ def main() -> None:
               f"{t['solver_assembly_and_linear_solves']} / {t['seams']}")
         if "cpu_time_s" in r:
             c = r["cpu_time_s"]
-            print(f"{'':8} CPU s of the simulation {c['simulation']}: {c['collisions']} / "
+            print(f"{'':{width}} CPU s of the simulation {c['simulation']}: {c['collisions']} / "
                   f"{c['forces_and_jacobians']} / {c['solver_assembly_and_linear_solves']} / {c['seams']}")
 
 

@@ -1,0 +1,36 @@
+"""Every shipped example scene (examples/NAME/scene*.toml: real industry and GarmentCode patterns)
+dresses as shipped, at its coarse spacing: every seam closed to under 1 mm, no cloth vertex inside
+the body, not one crossing of any kind (the checks `efabric simulate` exits 3 on), and the
+garment still on the body, between the floor and the top of the head."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from efabric.garment.job import run_dressing, scene_avatar, scene_garment
+from efabric.io.trj import TrajectoryReader
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+from scenes import example_name, load_example, scene_files  # noqa: E402
+
+SCENES = scene_files()
+
+
+def test_the_examples_are_there():
+    names = {example_name(p).split("/")[0] for p in SCENES}
+    assert {"tank", "tee", "gmh1006f18", "skirt_block", "trousers_block", "shirt", "hoody"} <= names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SCENES, ids=[example_name(p) for p in SCENES])
+def test_example_dresses_without_a_crossing(path, shared, tmp_path):
+    scene = load_example(path, shared)
+    base = path.parent
+    garment, avatar = scene_garment(scene, base), scene_avatar(scene, base)
+    summary = run_dressing(garment, avatar, scene, tmp_path, label="example", base=base)
+    assert summary["failed_checks"] == [], summary["failed_checks"]
+    x = TrajectoryReader(tmp_path / "example.trj")[-1]
+    z = np.asarray(avatar.vertices)[:, 2]
+    assert x[:, 2].min() > z.min() + 0.02 and x[:, 2].max() < z.max()
