@@ -25,6 +25,7 @@ import cProfile
 import json
 import os
 import pstats
+import shutil
 import sys
 import tempfile
 import time
@@ -73,28 +74,34 @@ def bench(garment: str, spacing: float, duration: float, newton: int, drape_dt: 
 
 
 def bench_example(path: Path, shared: Path, spacing: float | None, duration: float | None,
-                  profile: bool = False) -> dict:
-    """An example scene (examples/NAME/scene*.toml) as shipped, or finer / longer."""
+                  profile: bool = False, pictures: Path | None = None) -> dict:
+    """An example scene (examples/NAME/scene*.toml) as shipped, or finer / longer; its front and
+    side picture copied into `pictures` as NAME.png (NAME_VARIANT.png)."""
     scene = load_example(path, shared)
     scene.garment.spacing = spacing or scene.garment.spacing
     scene.simulation.duration = duration or scene.simulation.duration
     base = path.parent
     return run_row(example_name(path), scene, scene_garment(scene, base), scene_avatar(scene, base), profile,
-                   base)
+                   base, pictures)
 
 
 def run_row(label: str, scene, garment: PreparedGarment, avatar, profile: bool = False,
-            base: Path | None = None) -> dict:
-    """Dress `garment` on `avatar` by `scene` in a temporary folder: the bench's figures."""
+            base: Path | None = None, pictures: Path | None = None) -> dict:
+    """Dress `garment` on `avatar` by `scene` in a temporary folder: the bench's figures (the
+    picture kept in `pictures`)."""
     spacing = scene.garment.spacing
     profiler = cProfile.Profile(time.process_time) if profile else None
     cpu = time.process_time()
     with tempfile.TemporaryDirectory() as out:
         if profiler:
             profiler.enable()
-        s = run_dressing(garment, avatar, scene, Path(out), label=label.replace("/", "_"), base=base)
+        name = label.replace("/", "_")
+        s = run_dressing(garment, avatar, scene, Path(out), label=name, base=base)
         if profiler:
             profiler.disable()
+        if pictures is not None:
+            pictures.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(Path(out) / f"{name}.png", pictures / f"{name}.png")
     cpu = time.process_time() - cpu
     split = s["time_split_s"]
     forces, collisions = split.get("forces", 0.0), split.get("collisions", 0.0)
@@ -133,6 +140,8 @@ def main() -> None:
     ap.add_argument("--example", action="append", metavar="NAME",
                     help="an example scene (examples/NAME/scene.toml; NAME/VARIANT for scene_VARIANT.toml; "
                     "'all'), at its own spacing and duration unless given")
+    ap.add_argument("--pictures", type=Path, default=None,
+                    help="with --example: keep each run's picture here")
     ap.add_argument("--spacing", type=float, default=None, help="pattern spacing, m (bundled garments: 0.06)")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds (bundled garments: 18)")
     ap.add_argument("--newton", type=int, default=1, help="Newton iterations per step at most")
@@ -152,7 +161,8 @@ def main() -> None:
         unknown = [n for n in names if n not in paths]
         if unknown:
             ap.error(f"no example {unknown[0]!r} (examples: {', '.join(paths)})")
-        rows = [bench_example(paths[n], shared, args.spacing, args.duration, args.cpu_split) for n in names]
+        rows = [bench_example(paths[n], shared, args.spacing, args.duration, args.cpu_split, args.pictures)
+                for n in names]
     elif args.large:
         body = generate_body(female(), spacing=LARGE_BODY_SPACING)
         rows = [bench("dress", LARGE_SPACING, avatar=body, **settings)]
