@@ -124,3 +124,11 @@ def test_a_non_finite_cloth_vertex_leaves_a_hole_not_a_failure(tmp_path):
 def test_an_unknown_view_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="top"):
         render_dressed(tmp_path / "p.png", BODY, _sheet(-0.104), views=("front", "top"))
+
+
+def test_the_person_s_left_is_on_the_right_from_the_front_and_on_the_left_from_behind(tmp_path):
+    v, f = _grid((0.25, -0.05, 0.5), (0.1, 0.0, 0.0), (0.0, 0.0, 0.2), 1, 1)  # 5 cm beside the box, +x
+    _, blue, grey = _picture(tmp_path, (v, f), ("front", "back"))
+    runs = _runs((grey | blue).any(axis=0))
+    what = ["cloth" if blue[:, a:b + 1].sum() > grey[:, a:b + 1].sum() else "body" for a, b in runs]
+    assert what == ["body", "cloth", "cloth", "body"]
