@@ -69,5 +69,8 @@ def test_a_coarse_sheet_on_a_fine_sphere_is_not_pierced_with_two_way_contact():
     one_way = _drape(False)
     assert one_way["cloth_vertices_inside_body"] == 0 and one_way["body_edges_crossing_cloth"] > 0
     two_way = _drape(True)
+    # the body's crossings only: this sheet has no self-collision, and whether its free corners fold
+    # through each other over the sphere turned on round-off (0 or 4 with numpy 2.4 / scipy 1.17)
+    del two_way["cloth_edges_crossing_cloth"]
     assert two_way == {"cloth_edges_crossing_body": 0, "body_edges_crossing_cloth": 0,
-                       "cloth_edges_crossing_cloth": 0, "cloth_vertices_inside_body": 0}
+                       "cloth_vertices_inside_body": 0}

@@ -9,6 +9,7 @@ from numba import njit
 
 from efabric.physics.collision.checks import mesh_edges
 from efabric.physics.collision.geometry import mesh_normals
+from efabric.physics.collision.penalty import plane_penalty
 from efabric.physics.collision.self_kernels import segment_closest
 from efabric.physics.collision.spatial_hash import SpatialHash, query_box
 from efabric.physics.constraints import VertexConstraints
@@ -119,22 +120,8 @@ class BodyEdgeRepulsion:
         if self._pairs is None:
             self._pairs = self._find(x)
         edge, w, n, base = self._pairs
-        idx = self.edges[edge]
-        g = np.einsum("ik,ikj,ij->i", w, x[idx], n) - base
-        active = g < self.thickness
-        mag = self.stiffness * (self.thickness - g) * active
-        push = (w[:, :, None] * (mag[:, None] * n)[:, None, :]).reshape(-1, 3)
-        forces = np.column_stack([np.bincount(idx.ravel(), weights=push[:, d], minlength=self.n)
-                                  for d in range(3)])
-        energy = float(0.5 * self.stiffness * np.sum(active * (self.thickness - g) ** 2))
-        if not jacobian or not active.any():
-            return ForceResult(forces, None, None, energy)
-        on = np.flatnonzero(active)
-        wa, na = w[on], n[on]
-        blocks = -self.stiffness * np.einsum("pa,pb,pr,pc->parbc", wa, wa, na, na).reshape(len(on), 6, 6)
-        data = np.bincount(self._pattern.slots[edge[on]].ravel(), weights=blocks.ravel(),
-                           minlength=self._pattern.nnz)
-        return ForceResult(forces, self._pattern.matrix(data), None, energy)
+        return plane_penalty(x, self.edges, edge, w, n, base, self.thickness, self.stiffness, self._pattern,
+                             jacobian)
 
 
 def _ridges(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

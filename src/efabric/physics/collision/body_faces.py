@@ -7,6 +7,7 @@ import numpy as np
 from numba import njit
 
 from efabric.physics.collision.geometry import mesh_normals
+from efabric.physics.collision.penalty import plane_penalty
 from efabric.physics.collision.spatial_hash import SpatialHash, query_box
 from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceResult
@@ -104,19 +105,5 @@ class BodyFaceRepulsion:
         if self._pairs is None:
             self._pairs = self._find(x)
         tri, w, n, b = self._pairs
-        idx = self.tris[tri]
-        s = np.einsum("ik,ikj,ij->i", w, x[idx], n) - np.einsum("ij,ij->i", b, n)
-        active = s < self.thickness
-        mag = self.stiffness * (self.thickness - s) * active
-        push = (w[:, :, None] * (mag[:, None] * n)[:, None, :]).reshape(-1, 3)
-        forces = np.column_stack([np.bincount(idx.ravel(), weights=push[:, d], minlength=self.n)
-                                  for d in range(3)])
-        energy = float(0.5 * self.stiffness * np.sum(active * (self.thickness - s) ** 2))
-        if not jacobian or not active.any():
-            return ForceResult(forces, None, None, energy)
-        on = np.flatnonzero(active)
-        wa, na = w[on], n[on]
-        blocks = -self.stiffness * np.einsum("pa,pb,pr,pc->parbc", wa, wa, na, na).reshape(len(on), 9, 9)
-        data = np.bincount(self._pattern.slots[tri[on]].ravel(), weights=blocks.ravel(),
-                           minlength=self._pattern.nnz)
-        return ForceResult(forces, self._pattern.matrix(data), None, energy)
+        return plane_penalty(x, self.tris, tri, w, n, np.einsum("ij,ij->i", b, n), self.thickness,
+                             self.stiffness, self._pattern, jacobian)

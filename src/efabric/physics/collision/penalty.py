@@ -1,0 +1,33 @@
+"""The contact penalty shared by the two-way body terms: a point of a cloth element (weights w on
+its k vertices) kept at height h over a plane with normal n, f = k_p (h - g) w_i n while g < h."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from efabric.physics.forces.base import ForceResult
+from efabric.physics.sparse import BlockPattern
+
+
+def plane_penalty(x: np.ndarray, elements: np.ndarray, chosen: np.ndarray, w: np.ndarray, n: np.ndarray,
+                  base: np.ndarray, thickness: float, stiffness: float, pattern: BlockPattern,
+                  jacobian: bool) -> ForceResult:
+    """Forces (n_vertices, 3) N of the pairs (element `chosen[p]`, weights w[p], normal n[p], the
+    plane's offset base[p] = q . n), energy 1/2 k_p (h - g)^2 with g = w . x n - base, and with
+    `jacobian` dfdx = -k_p w_i w_j n n^T in `pattern` (the elements' block pattern)."""
+    idx = elements[chosen]
+    g = np.einsum("ik,ikj,ij->i", w, x[idx], n) - base
+    active = g < thickness
+    mag = stiffness * (thickness - g) * active
+    push = (w[:, :, None] * (mag[:, None] * n)[:, None, :]).reshape(-1, 3)
+    forces = np.column_stack([np.bincount(idx.ravel(), weights=push[:, d], minlength=len(x))
+                              for d in range(3)])
+    energy = float(0.5 * stiffness * np.sum(active * (thickness - g) ** 2))
+    if not jacobian or not active.any():
+        return ForceResult(forces, None, None, energy)
+    on = np.flatnonzero(active)
+    wa, na = w[on], n[on]
+    size = 3 * elements.shape[1]
+    blocks = -stiffness * np.einsum("pa,pb,pr,pc->parbc", wa, wa, na, na).reshape(len(on), size, size)
+    data = np.bincount(pattern.slots[chosen[on]].ravel(), weights=blocks.ravel(), minlength=pattern.nnz)
+    return ForceResult(forces, pattern.matrix(data), None, energy)
