@@ -180,3 +180,38 @@ def test_a_limb_slot_needs_the_limb_landmarks():
         assert missing in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(ValidationError, match="unknown slot"):
         Scene.model_validate({"placement": {"sleeve": {"slot": "left_arm_side"}}})
+
+
+def _arm_direction(avatar, side: str) -> np.ndarray:
+    """An independent reference for an arm's direction: between the centres of the body's vertices
+    within 1 cm of the planes across the shoulder-to-wrist line at 40 % and 80 % of the way (and
+    within 8 cm of it)."""
+    start, end = avatar.landmarks[f"shoulder_{side}"], avatar.landmarks[f"wrist_{side}"]
+    d = (end - start) / np.linalg.norm(end - start)
+    rel = avatar.vertices - start
+    along = rel @ d
+    off = np.linalg.norm(rel - along[:, None] * d, axis=1)
+    length = float((end - start) @ d)
+    centres = [avatar.vertices[(np.abs(along - f * length) < 0.01) & (off < 0.08)].mean(axis=0)
+               for f in (0.4, 0.8)]
+    return centres[1] - centres[0]
+
+
+@pytest.mark.parametrize("body", ["mean_all", "mean_all_tpose"])
+def test_sleeves_on_a_garmentcode_body_in_a_and_t_pose(real_data, body):
+    from efabric.avatar.loading import load_avatar
+
+    avatar = load_avatar(real_data / "garmentcode" / f"{body}.obj", units="m", up="y", recentre=False)
+    mesh = sleeve()
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        # the shoulder lies between the neck and the wrist (in a T-pose too)
+        shoulder, wrist = avatar.landmarks[f"shoulder_{side}"], avatar.landmarks[f"wrist_{side}"]
+        assert 0.1 < sign * shoulder[0] < 0.5 * sign * wrist[0]
+        # the axis is fitted to 40-90 % of the way; the A-posed mean body's elbow is bent by 6 deg
+        limb = find_limb(avatar, f"{side}_arm")
+        assert _angle(limb.axis, _arm_direction(avatar, side)) < 8.0
+        placement = Placement(f"{side}_arm", f"shoulder_{side}", clearance=0.02)
+        x = place_piece(mesh.vertices, mesh.grain, placement, avatar)
+        assert count_inside(x, avatar.vertices, avatar.faces) == 0
+        ratios = _grain_ratios(mesh, x)
+        assert np.percentile(np.abs(ratios - 1.0), 90) < 0.2

@@ -14,6 +14,7 @@ from efabric.avatar.body import BodySection
 from efabric.avatar.sections import polar_profile, slice_segments
 
 HAND_LENGTH = 0.108  # of stature: wrist crease to fingertip (anthropometric average)
+SHOULDER_REACH = 0.5  # of the fingertip's reach from the axis: a shoulder farther out is the hand
 N_SLICES = 240
 
 
@@ -120,17 +121,23 @@ def detect_landmarks(
     marks["armpit"] = np.array([*centre, zs[k_armpit]])
     marks["head_top"] = np.array([*centre, z0 + height])
     neck_half = sections["neck"].semi_axes[0]
-    for sign, name in ((1.0, "left"), (-1.0, "right")):
+    # the torso's side just below the armpit: the arm, where a slice crosses it, lies farther out
+    torso_reach = np.nanmin(reach[max(k_armpit - 6, 0):max(k_armpit, 1)], axis=0)
+    for k, (sign, name) in enumerate(((1.0, "left"), (-1.0, "right"))):
         side = v[sign * (v[:, 0] - cx) > neck_half]
         tip = side[np.argmax(sign * (side[:, 0] - cx))]
-        marks[f"shoulder_{name}"] = _shoulder(side, tip, sign, cx, marks["neck"][2])
+        marks[f"shoulder_{name}"] = _shoulder(side, tip, sign, cx, marks["neck"][2], float(torso_reach[k]))
         marks[f"wrist_{name}"] = _wrist(side, tip, marks[f"shoulder_{name}"], height)
         marks[f"ankle_{name}"] = _ankle(v, faces, sign, cx, z0, height)
     return marks, sections
 
 
-def _shoulder(side: np.ndarray, tip: np.ndarray, sign: float, cx: float, z_neck: float) -> np.ndarray:
-    """The convex corner of the frontal outline's top between the neck and the fingertip."""
+def _shoulder(side: np.ndarray, tip: np.ndarray, sign: float, cx: float, z_neck: float,
+              torso_reach: float) -> np.ndarray:
+    """The convex corner of the frontal outline's top between the neck and the fingertip; where
+    there is none on the inner half of that stretch (a T-pose: the outline turns up from the
+    neck's slope into the level arm), the outline's top above the torso's side just below the
+    armpit (`torso_reach` m from the axis)."""
     top = side[side[:, 2] < z_neck]
     x = sign * (top[:, 0] - cx)
     bins = np.linspace(x.min(), sign * (tip[0] - cx), 41)
@@ -143,7 +150,10 @@ def _shoulder(side: np.ndarray, tip: np.ndarray, sign: float, cx: float, z_neck:
     chord = tip[[0, 2]] - a
     rel = outline[:, [0, 2]] - a
     above = sign * (chord[0] * rel[:, 1] - chord[1] * rel[:, 0])
-    return outline[int(np.argmax(above))]
+    corner = outline[int(np.argmax(above))]
+    if sign * (corner[0] - cx) <= SHOULDER_REACH * sign * (tip[0] - cx) or not np.isfinite(torso_reach):
+        return corner
+    return outline[int(np.argmin(np.abs(sign * (outline[:, 0] - cx) - torso_reach)))]
 
 
 def _wrist(side: np.ndarray, tip: np.ndarray, shoulder: np.ndarray, height: float) -> np.ndarray:
