@@ -71,3 +71,9 @@ def test_unsewn_sleeves_and_legs_take_left_then_right():
     assert placed["skirt"].height == "waist"  # no shoulder seams
     named = automatic_placements({"right sleeve": meshes["SLEEVE"]}, [])
     assert named["right sleeve"].slot == "right_arm"
+    # a piece named for its side leaves the other side to its unnamed kin
+    trousers = ("Trousers_Front_Block", "Trousers_Back_Block", "Trousers_Front_Block_R",
+                "Trousers_Back_Block_L")
+    placed = automatic_placements({n: meshes["skirt"] for n in trousers}, [])
+    assert [placed[n].slot for n in trousers] == ["left_leg_front", "right_leg_back", "right_leg_front",
+                                                  "left_leg_back"]

@@ -10,10 +10,10 @@ its ending):
 - front / back: a word FRONT, FR, FRT / BACK, BK, BCK, or ending in one of them;
 - everything else is a torso piece, front unless its words say back.
 A sleeve or leg that says front or back is half of a two-piece one (`left_arm_front` ...). Its
-side: a word LEFT / RIGHT (LT, RT); else the torso piece it is sewn to and where: a range on the
-front's +x half (seen from outside) is the body's left, on the back's +x half its right; else the
-first such piece goes left and the next right. Torso pieces sewn to each other near both their
-tops (shoulder seams) hang from the neck, others sit at the waist.
+side: a word LEFT / RIGHT (LT, RT, L, R); else the torso piece it is sewn to and where: a range on
+the front's +x half (seen from outside) is the body's left, on the back's +x half its right; else
+the side its kind (sleeve, leg front, ...) has free, left first. Torso pieces sewn to each other
+near both their tops (shoulder seams) hang from the neck, others sit at the waist.
 """
 
 from __future__ import annotations
@@ -70,9 +70,9 @@ def piece_face(name: str, category: str = "") -> str | None:
 
 def _named_side(name: str) -> str | None:
     for w in _words(name):
-        if w in ("LEFT", "LT"):
+        if w in ("LEFT", "LT", "L"):
             return "left"
-        if w in ("RIGHT", "RT"):
+        if w in ("RIGHT", "RT", "R"):
             return "right"
     return None
 
@@ -119,7 +119,12 @@ def automatic_placements(meshes: Mapping[str, PieceMesh], seams: Sequence[Seam],
     girth = RING_EASE * sum(widths[n] for n in torso)
     top, offset = ("neck", 0.01) if _hangs_from_shoulders(seams, meshes, torso) else ("waist", 0.0)
     out: dict[str, Placement] = {}
-    taken: dict[tuple[str, str | None], list[str]] = {}
+    limbs = [n for n in meshes if roles[n] in LIMB_SLOT]
+    sides = {n: _named_side(n) or _sewn_side(n, seams, meshes, torso) for n in limbs}
+    for name in limbs:  # the rest take the side their kind (sleeve front, leg back ...) has free
+        if sides[name] is None:
+            kin = [sides[k] for k in limbs if (roles[k], faces[k]) == (roles[name], faces[name])]
+            sides[name] = "right" if "left" in kin and "right" not in kin else "left"
     for name, mesh in meshes.items():
         role = roles[name]
         if role in ("band", "collar"):
@@ -127,11 +132,7 @@ def automatic_placements(meshes: Mapping[str, PieceMesh], seams: Sequence[Seam],
             out[name] = Placement("around", "waist" if role == "band" else "neck", offset=height,
                                   clearance=0.02, anchor=_front_anchor(name, seams, meshes))
         elif role in LIMB_SLOT:
-            key = (role, faces[name])
-            side = _named_side(name) or _sewn_side(name, seams, meshes, torso)
-            if side is None:
-                side = ("left", "right")[min(len(taken.get(key, [])), 1)]
-            taken.setdefault(key, []).append(name)
+            side = sides[name]
             slot = f"{side}_{LIMB_SLOT[role]}" + (f"_{faces[name]}" if faces[name] else "")
             out[name] = Placement(slot, f"shoulder_{side}" if role == "sleeve" else "waist",
                                   clearance=LIMB_CLEARANCE)
