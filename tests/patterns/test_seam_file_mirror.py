@@ -1,5 +1,6 @@
-"""A seam file's `mirror` and `drop` records: the other sleeve as the mirror image of one, its seams
-the twins of the first's (to the other halves of unfolded pieces), and pieces left out."""
+"""A seam file's `mirror`, `drop` and `split` records: the other sleeve as the mirror image of one,
+its seams the twins of the first's (to the other halves of unfolded pieces), pieces left out, and
+a vertex put on a straight edge (a neck rib sewn to two necklines)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,10 @@ import pytest
 
 from efabric.errors import ConfigError, FormatError, PatternError
 from efabric.patterns.editing import import_project
-from efabric.patterns.operations import mirrored
-from efabric.patterns.pieces import Piece
+from efabric.patterns.operations import mirrored, split_edge
+from efabric.patterns.pieces import Pattern, Piece
 from efabric.patterns.pipeline import import_pattern, read_pattern_files
+from efabric.patterns.project import load_project
 from efabric.patterns.seam_file import SeamFile, format_seam_file, parse_seam_file
 from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.unfold import mirror_twins
@@ -94,8 +96,39 @@ def test_bad_records_name_the_file_and_the_piece(real_data, tmp_path):
     project, _ = import_project(path, tmp_path / "proj", seams=seam_file)
     assert COPY in project.pattern.names()
     (tmp_path / "proj" / "garment.seam").write_text(f'mirror "{SLEEVE}" "{COPY}"\n')
-    from efabric.patterns.project import load_project
-
     with pytest.raises(ConfigError, match="mirror"):
         load_project(tmp_path / "proj")
     assert SeamFile().mirrors == {}
+
+
+def test_a_split_puts_a_vertex_on_an_edge_and_renumbers_the_rest():
+    data = parse_seam_file("split rib 4 0.6\n")
+    assert data.splits == [("rib", 4, 0.6)] and parse_seam_file(format_seam_file(data)).splits == data.splits
+    for text, words in (("split rib 4", "3 fields"), ("split rib 4 1.0", "between 0 and 1"),
+                        ("split rib 4 x", "not a number")):
+        with pytest.raises(FormatError, match=words):
+            parse_seam_file(text)
+    rib = Piece("rib", np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 0.04], [0.0, 0.04]]), corners=(2, 3))
+    split = split_edge(Pattern([rib]), "rib", 0, 0.25).piece("rib")
+    np.testing.assert_allclose(split.outline, [[0, 0], [0.1, 0], [0.4, 0], [0.4, 0.04], [0, 0.04]])
+    assert split.corners == (1, 3, 4)
+    with pytest.raises(PatternError, match="vertices 0..3"):
+        split_edge(Pattern([rib]), "rib", 4, 0.5)
+
+
+def test_the_gmh_neck_rib_is_split_between_the_necklines(real_data, tmp_path):
+    path = real_data / "ksons-astm-parser" / "GMH1006F18_AAMA.DXF"
+    seam_file = tmp_path / "rib.seam"
+    seam_file.write_text("split GMH1006FNR 4 0.6016\n"
+                         "seam neck_front GMH1006FNR 4 5 +1 GMH1006FFR 7 37 -1\n"
+                         "seam neck_back GMH1006FNR 5 6 +1 GMH1006FBK 5 35 -1\n")
+    pattern, seams, _ = import_pattern(path, seam_file)
+    rib = pattern.piece("GMH1006FNR").outline
+    front, back = (s for s in seams if s.name.startswith("neck"))
+    # the two rib ranges meet at the split vertex, 60 % along the 0.425 m raw edge
+    end, start = rib[front.a.indices(len(rib))[-1]], rib[back.a.indices(len(rib))[0]]
+    np.testing.assert_array_equal(end, start)
+    lengths = [np.linalg.norm(np.diff(rib[s.a.indices(len(rib))], axis=0), axis=1).sum()
+               for s in (front, back)]
+    assert lengths[0] / sum(lengths) == pytest.approx(0.6016, abs=1e-9)
+    assert sum(lengths) == pytest.approx(0.425, abs=1e-3)

@@ -27,6 +27,24 @@ def copy_piece(pattern: Pattern, name: str, new_name: str) -> Pattern:
     return _with_pieces(pattern, [*pattern.pieces, pattern.piece(name).with_(name=new_name)])
 
 
+def split_edge(pattern: Pattern, name: str, index: int, fraction: float) -> Pattern:
+    """The pattern with a new outline vertex index + 1 on piece `name`'s edge from vertex `index` to
+    the next, `fraction` (0..1) of the way; later vertices move up one, the new one is a corner."""
+    piece = pattern.piece(name)
+    n = len(piece.outline)
+    if not 0 <= index < n:
+        raise PatternError(f"split at vertex {index}: the outline has vertices 0..{n - 1}", item=name)
+    a, b = piece.outline[index], piece.outline[(index + 1) % n]
+    outline = np.insert(piece.outline, index + 1, a + fraction * (b - a), axis=0)
+
+    def moved(old: tuple[int, ...]) -> tuple[int, ...]:
+        return tuple(i + 1 if i > index else i for i in old)
+
+    split = piece.with_(outline=outline, corners=tuple(sorted({*moved(piece.corners), index + 1})),
+                        belt_points=moved(piece.belt_points))
+    return _with_pieces(pattern, [split if p.name == name else p for p in pattern.pieces])
+
+
 def mirror_axis(piece: Piece, about: str) -> tuple[np.ndarray, np.ndarray]:
     """A point on, and the unit direction of, the line to mirror about: 'grain' or 'mirror'.
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from efabric.errors import PatternError
 from efabric.patterns.mesh import PieceMesh, mesh_piece
-from efabric.patterns.operations import _with_pieces, delete_piece, mirror_piece
+from efabric.patterns.operations import _with_pieces, delete_piece, mirror_piece, split_edge
 from efabric.patterns.pieces import Pattern
 from efabric.patterns.regularise import regularise_pattern
 from efabric.patterns.seam_file import read_seam_file
@@ -62,11 +62,11 @@ def import_pattern(
     grading: float | None = 1.5,
 ) -> tuple[Pattern, list[Seam], UnfoldReport | None]:
     """Pattern files -> regularised pieces and seams: read (`read_pattern_files`), add the seams and
-    belt points of a .seam file whose indices refer to the outlines as read (its pieces dropped and
-    mirrored copies added first; `unfold.mirror_twins`: seams on a mirrored piece get twins on its
-    copy), unfold every piece with
-    a mirror line or internal line `unfold` on its outline, or the pieces the .seam file's `fold`
-    records name about those outline stretches, regularise (`regularise_pattern`)."""
+    belt points of a .seam file whose indices refer to the outlines as read (its pieces dropped, its
+    edges split and mirrored copies added first; `unfold.mirror_twins`: seams on a mirrored piece
+    get twins on its copy), unfold every piece with a mirror line or internal line `unfold` on its
+    outline, or the pieces the .seam file's `fold` records name about those outline stretches,
+    regularise (`regularise_pattern`)."""
     from efabric.patterns.unfold import FOLD_EDGE, mirror_twins, unfold_pieces
 
     pattern, seams = read_pattern_files(files, units, size)
@@ -78,6 +78,14 @@ def import_pattern(
                 raise PatternError(f"drop of a piece the pattern does not have (pieces: "
                                    f"{', '.join(pattern.names())})", path=seam_file, item=name)
             pattern, seams = delete_piece(pattern, seams, name)
+        for name, index, fraction in data.splits:
+            if name not in pattern.names():
+                raise PatternError(f"split of a piece the pattern does not have (pieces: "
+                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            try:
+                pattern = split_edge(pattern, name, index, fraction)
+            except PatternError as err:
+                raise PatternError(err.problem, path=seam_file, item=name) from None
         mirrors = data.mirrors
         for new, name in mirrors.items():
             if name not in pattern.names():

@@ -229,11 +229,12 @@ def load_project(directory: str | Path) -> GarmentProject:
     config = read_project(d / PROJECT_FILE)
     seam_path = d / config.seams
     seam_data = read_seam_file(seam_path) if seam_path.exists() else SeamFile()
-    as_read = [*seam_data.folds, *seam_data.grains, *seam_data.mirrors, *seam_data.drops]
+    as_read = [*seam_data.folds, *seam_data.grains, *seam_data.mirrors, *seam_data.drops,
+               *(piece for piece, _, _ in seam_data.splits)]
     if as_read:
-        raise ConfigError("fold, grain, mirror and drop records describe a pattern file's outlines as read: "
-                          "give this seam file at import (efabric pattern import FILE --seams), not in a "
-                          "project", path=seam_path, item=as_read[0])
+        raise ConfigError("fold, grain, mirror, drop and split records describe a pattern file's outlines "
+                          "as read: give this seam file at import (efabric pattern import FILE --seams), "
+                          "not in a project", path=seam_path, item=as_read[0])
     unknown = sorted(set(seam_data.belt) - {e.name for e in config.pieces})
     if unknown:
         raise ConfigError(

@@ -6,13 +6,17 @@
     grain PIECE FROM TO
     mirror PIECE NEW
     drop PIECE
+    split PIECE I FRACTION
 
 Indices are 0-based outline vertices; DIR is +1 (increasing index) or -1. For files that mark no
 fold or grain line (generic CAD DXF): a `fold` says the piece is a half cut on the fold along its
 straight outline stretch through vertices START and END, which the import unfolds; a `grain` says
 the warp runs from vertex FROM towards vertex TO (up the garment: placement puts TO's end on top).
 A `mirror` adds NEW, the mirror image of PIECE about its grain line (the other sleeve: vertex i of
-PIECE is vertex (n - i) mod n of NEW); a `drop` leaves out a piece the garment does not use.
+PIECE is vertex (n - i) mod n of NEW); a `drop` leaves out a piece the garment does not use; a
+`split` puts a new vertex I + 1 on the outline edge from vertex I to the next, FRACTION of the way
+(a straight rib edge sewn to two necklines); every index of the file numbers the outline after the
+splits, in file order.
 """
 
 from __future__ import annotations
@@ -26,13 +30,15 @@ from efabric.patterns.seams import BoundaryRange, Seam
 from efabric.patterns.textfile import read_text, write_text
 
 HEADER = ("# efabric seam file: seam NAME PIECE_A START END DIR PIECE_B START END DIR | belt PIECE INDEX..."
-          " | fold PIECE START END | grain PIECE FROM TO | mirror PIECE NEW | drop PIECE")
+          " | fold PIECE START END | grain PIECE FROM TO | mirror PIECE NEW | drop PIECE"
+          " | split PIECE I FRACTION")
 
 
 @dataclass
 class SeamFile:
     """Seams in file order, belt/sleeve points per piece, fold ends (START, END) and grain
-    (FROM, TO) vertices per piece, mirrored copies (NEW -> PIECE) and pieces left out."""
+    (FROM, TO) vertices per piece, mirrored copies (NEW -> PIECE), pieces left out and edge
+    splits (PIECE, I, FRACTION) in file order."""
 
     seams: list[Seam] = field(default_factory=list)
     belt: dict[str, tuple[int, ...]] = field(default_factory=dict)
@@ -40,6 +46,7 @@ class SeamFile:
     grains: dict[str, tuple[int, int]] = field(default_factory=dict)
     mirrors: dict[str, str] = field(default_factory=dict)
     drops: list[str] = field(default_factory=list)
+    splits: list[tuple[str, int, float]] = field(default_factory=list)
 
 
 def _name(text: str, what: str) -> str:
@@ -72,6 +79,7 @@ def format_seam_file(data: SeamFile, comments: dict[str, str] | None = None) -> 
     for new, piece in data.mirrors.items():
         lines.append(f"mirror {_name(piece, 'piece name')} {_name(new, 'piece name')}")
     lines += [f"drop {_name(piece, 'piece name')}" for piece in data.drops]
+    lines += [f"split {_name(piece, 'piece name')} {i} {f!r}" for piece, i, f in data.splits]
     return "\n".join(lines) + "\n"
 
 
@@ -141,13 +149,24 @@ def parse_seam_file(text: str, path: str | Path = "") -> SeamFile:
             if args[1] in data.mirrors or args[1] == args[0]:
                 raise err(f"the mirrored piece {args[1]!r} is named twice")
             data.mirrors[args[1]] = args[0]
+        elif kind == "split":
+            if len(args) != 3:
+                raise err(f"a split line has 3 fields after 'split' (PIECE, I and FRACTION), "
+                          f"found {len(args)}")
+            try:
+                fraction = float(args[2])
+            except ValueError:
+                raise err(f"fraction {args[2]!r} is not a number") from None
+            if not 0.0 < fraction < 1.0:
+                raise err(f"fraction {args[2]} is not between 0 and 1")
+            data.splits.append((args[0], _int(args[1], "vertex", err), fraction))
         elif kind == "drop":
             if len(args) != 1:
                 raise err(f"a drop line names one piece, found {len(args)} fields")
             data.drops.append(args[0])
         else:
-            raise err(f"unknown line kind {kind!r} (expected 'seam', 'belt', 'fold', 'grain', 'mirror' or "
-                      "'drop')")
+            raise err(f"unknown line kind {kind!r} (expected 'seam', 'belt', 'fold', 'grain', 'mirror', "
+                      "'drop' or 'split')")
     return data
 
 
