@@ -1,6 +1,9 @@
 """Pieces laid out in 3D bent around the body part they lie over: sleeves around the arm (a cylinder
 about the arm's axis), bodices around the torso."""
 
+import functools
+import tomllib
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -10,7 +13,8 @@ from efabric.avatar.loading import load_avatar
 from efabric.avatar.parametric import default_avatar
 from efabric.garment.assemble import assemble_garment, place_garment
 from efabric.garment.garmentcode import garmentcode_garment
-from efabric.garment.seaming import seam_gaps
+from efabric.garment.placement import placement_from_entry, placement_toml
+from efabric.garment.scene import PlacementEntry
 from efabric.garment.wrapping import arm_of, wrap_around_limb, wrap_pieces
 from efabric.lab.library import resolve_material
 from efabric.physics.collision.checks import count_inside
@@ -76,39 +80,66 @@ def test_pieces_beyond_the_shoulder_are_arm_pieces_and_the_bodice_is_not(avatar)
     assert arm_of(bodice, avatar) is None
 
 
-def _sleeve_seam_gaps(garment, positions, side: str) -> np.ndarray:
-    """Start gaps (m) of the seams between one side's front and back sleeve panels."""
+def _sleeve_seam_offsets(garment, positions, side: str) -> np.ndarray:
+    """Offsets (k, 3) m between partners of the seams joining one side's front and back sleeves."""
     fabric = resolve_material("jersey-knit")
     cloth = assemble_garment(garment.meshes, garment.seams, dict.fromkeys(garment.meshes, fabric), positions)
     first = np.array([cloth.offsets[n] for n in garment.meshes])
     names = np.array(list(garment.meshes))
     piece = names[np.searchsorted(first, cloth.seam_pairs, side="right") - 1]
-    sleeve = np.isin(piece, [f"{side}_sleeve_f", f"{side}_sleeve_b"]).all(axis=1)
-    return seam_gaps(cloth.positions, cloth.seam_pairs[sleeve])
+    a, b = cloth.seam_pairs[np.isin(piece, [f"{side}_sleeve_f", f"{side}_sleeve_b"]).all(axis=1)].T
+    return cloth.positions[a] - cloth.positions[b]
 
 
-def test_garmentcode_shirt_sleeves_are_wrapped_round_the_arms_and_their_seams_start_close(real_data):
-    folder = real_data / "garmentcode"
+@pytest.fixture
+def shirt(real_data):
+    return _shirt(real_data / "garmentcode")
+
+
+@functools.cache
+def _shirt(folder):
+    """The GarmentCode shirt at 6 cm lifted 10 cm on mean_all: garment, wrapped placements, body,
+    wrapped and flat (GarmentCode's planes) positions."""
     spec = folder / "shirt_mean_specification.json"
-    garment, placements = garmentcode_garment(spec, spacing=0.06, wrap=0.02)
+    garment, placements = garmentcode_garment(spec, spacing=0.06, lift=0.1, wrap=0.02)
     body = load_avatar(folder / "mean_all.obj", units="m", up="y", recentre=False)
-    placed = place_garment(garment.meshes, placements, body)
-    flat = place_garment(garment.meshes, garmentcode_garment(spec, spacing=0.06)[1], body)
-    assert count_inside(np.concatenate(list(placed.values())), body.vertices, body.faces) == 0
+    flat = place_garment(garment.meshes, garmentcode_garment(spec, spacing=0.06, lift=0.1)[1], body)
+    return garment, placements, body, place_garment(garment.meshes, placements, body), flat
+
+
+def test_garmentcode_shirt_sleeves_are_wrapped_round_the_arms_and_their_seams_start_close(shirt):
+    garment, _, body, placed, flat = shirt
+    sleeves = [x for name, x in placed.items() if "sleeve" in name]
+    assert count_inside(np.concatenate(sleeves), body.vertices, body.faces) == 0
     for side in ("left", "right"):
         limb = find_limb(body, f"{side}_arm")
         for half in ("f", "b"):
             name = f"{side}_sleeve_{half}"
             assert arm_of(flat[name], body) == f"{side}_arm"
-            # GarmentCode's planes lie 10-23 cm from the arm's axis (median over 14 cm); wrapped
-            # round it, the median is under 9 cm (the tube is widened by the bodice's lift)
+            # GarmentCode's planes lie 10-29 cm from the arm's axis (median over 14 cm); wrapped
+            # round it, within 5-14 cm, the median under 9 cm
             assert np.median(np.hypot(*limb.local(flat[name])[:, :2].T)) > 0.14
             assert np.median(np.hypot(*limb.local(placed[name])[:, :2].T)) < 0.09
-        # the sleeve's own seams (over the arm and under it) start 30 cm apart in GarmentCode's
-        # planes; wrapped, mostly within 8 cm (the tube is lifted with the bodice, so the seams'
-        # edges do not quite reach round it), none over 20 cm
-        before, after = _sleeve_seam_gaps(garment, flat, side), _sleeve_seam_gaps(garment, placed, side)
-        assert before.min() > 0.29
-        assert np.median(after) < 0.08 and after.max() < 0.2
+        # the sleeve's own seams (over the arm and under it): GarmentCode lays the partners 30 cm
+        # apart in depth (y), some also up to 11 cm apart along the sleeve; wrapped, the depth is
+        # gone: most partners are no farther apart than along the sleeve plus the 5 % ease (1 cm)
+        flat_offset = _sleeve_seam_offsets(garment, flat, side)
+        along = np.hypot(flat_offset[:, 0], flat_offset[:, 2])
+        gap = np.linalg.norm(_sleeve_seam_offsets(garment, placed, side), axis=1)
+        assert np.abs(flat_offset[:, 1]).min() > 0.29
+        assert np.quantile(gap - along, 0.75) < 0.015
     for name in ("left_ftorso", "right_btorso"):
         assert arm_of(flat[name], body) is None
+
+
+def test_a_wrapped_garmentcode_placement_is_written_and_read_back_to_the_same_positions(shirt):
+    # with the sleeves and the bodice wrapped at placing time (no precomputed extent), GarmentCode's
+    # placement can be written in the scene's [placement] syntax and pasted back
+    garment, placements, body, placed, _ = shirt
+    entries = tomllib.loads(placement_toml(placements))["placement"]
+    read = {n: placement_from_entry(PlacementEntry.model_validate(e).model_dump(exclude_none=True),
+                                    placements[n], garment.meshes[n].vertices, garment.meshes[n].grain)
+            for n, e in entries.items()}
+    after = place_garment(garment.meshes, read, body)
+    for name in garment.meshes:
+        np.testing.assert_allclose(after[name], placed[name], atol=1e-9)

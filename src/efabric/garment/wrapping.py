@@ -20,6 +20,7 @@ from efabric.garment.placement import WRAP_EASE, _body_axis, wrap_around_body
 
 STATION = 0.01  # m between the arm sections a wrap samples
 WINDOW = 0.03  # m along the arm over which the cylinder holds the widest section and piece row
+NARROW = 0.25  # share of the clearance a sleeve about as wide as the arm may come down to
 
 
 def arm_of(points: np.ndarray, avatar) -> str | None:
@@ -59,30 +60,55 @@ def _oblique(points: np.ndarray, limb: Limb, depth: np.ndarray) -> np.ndarray:
     return np.linalg.solve(frame, (np.asarray(points, dtype=float) - limb.root).T).T
 
 
+def _along_axis(piece: tuple[np.ndarray, np.ndarray], extent: tuple[np.ndarray, np.ndarray]):
+    """(u, s) of a piece and of the pieces' extent turned in their plane about the extent's middle
+    so that the extent's middle line (a least-squares line through the band middles) runs along
+    the limb's axis: a sleeve drawn at another angle than the arm (GarmentCode's A-pose for a
+    body whose arm hangs steeper or flatter) is laid along it, rigidly."""
+    eu, es = extent
+    stations = np.arange(es.min(), es.max() + STATION, STATION)
+    lo, hi = _band_extent(es, eu, stations)
+    slope, _ = np.polyfit(stations, 0.5 * (lo + hi), 1)
+    pivot = np.array([float(np.mean(eu)), float(np.mean(es))])
+    c, sn = 1.0 / np.hypot(1.0, slope), slope / np.hypot(1.0, slope)
+
+    def turned(u: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        du, ds = u - pivot[0], s - pivot[1]
+        return pivot[0] + c * du - sn * ds, pivot[1] + sn * du + c * ds
+
+    return turned(*piece), turned(*extent)
+
+
 def wrap_around_limb(points: np.ndarray, avatar, limb: Limb, clearance: float,
                      extent: np.ndarray | None = None, depth: np.ndarray | None = None,
                      ease: float = WRAP_EASE) -> np.ndarray:
     """A piece laid out in a plane beside a limb (n, 3) bent onto a tube along its axis: each point
     keeps its station s along the axis, and its offset in the crown direction u from the middle of
     the pieces' extent at that station becomes arc length from the side (front or back) the piece
-    lies on, the direction of +u kept. The tube's radius at a station holds the limb's section
-    there plus `clearance` and is at least 2 ease / pi times the half extent, so that a quarter
-    turn takes `ease` times it: front and back pieces stay on their own halves, their edges
-    meeting at the crown and under the limb. `extent`: the world points of all the pieces wrapped
+    lies on, the direction of +u kept. The pieces are first turned in their plane so that their
+    middle line runs along the axis (`_along_axis`), and the tube follows that line moved across
+    the limb onto the axis (a sleeve raised with its bodice, or laid out for another body, goes
+    round the arm all the same). Its radius at a station is 2 ease / pi times the half extent, so
+    that a quarter turn takes `ease` times it (front and back pieces stay on their own halves,
+    their edges meeting at the crown and under the limb), but at least the limb's section there
+    plus NARROW x `clearance` (a sleeve about as wide as the arm is bent closer than the
+    clearance, so that its seams start nearly closed). `extent`: the world points of all the pieces wrapped
     together (default: these); `depth`: the direction the pieces are laid apart in, their planes'
     normal (default: across the limb, v)."""
     depth = limb.v if depth is None else np.asarray(depth, dtype=float)
     u, w, s = _oblique(points, limb, depth).T
     eu, _, es = _oblique(points if extent is None else extent, limb, depth).T
+    (u, s), (eu, es) = _along_axis((u, s), (eu, es))
     stations = np.arange(min(s.min(), es.min()) - STATION, max(s.max(), es.max()) + 2 * STATION, STATION)
     lo, hi = _band_extent(es, eu, stations)
     middle, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    centre = middle - middle.mean()
     sections = LimbSections(avatar, limb)
     body = np.array([np.hypot(o[:, 0] - c, o[:, 1]).max(initial=0.0)
-                     for o, c in zip(map(sections.outline, stations), middle, strict=True)])
-    radius = np.maximum(body + clearance, 2.0 * ease / np.pi * half)
-    r, c = np.interp(s, stations, radius), np.interp(s, stations, middle)
-    phi = (u - c) / r
+                     for o, c in zip(map(sections.outline, stations), centre, strict=True)])
+    radius = np.maximum(body + NARROW * clearance, 2.0 * ease / np.pi * half)
+    r, m, c = (np.interp(s, stations, f) for f in (radius, middle, centre))
+    phi = (u - m) / r
     side = 1.0 if float(np.mean(w)) * float(depth @ limb.v) >= 0.0 else -1.0
     return limb.world(np.column_stack([c + r * np.sin(phi), side * r * np.cos(phi), s]))
 
