@@ -142,12 +142,14 @@ def automatic_placements(meshes: Mapping[str, PieceMesh], seams: Sequence[Seam],
 
 
 def _front_anchor(name: str, seams: Sequence[Seam], meshes: Mapping[str, PieceMesh]) -> float | None:
-    """Grain-frame x of the middle of `name`'s range sewn to a front piece."""
+    """Grain-frame x of the middle of `name`'s ranges sewn to front pieces (all of them: a rib
+    sewn to both halves of a front)."""
     mesh = meshes[name]
     p = grain_frame(mesh.vertices, mesh.grain)
-    for seam in seams:
-        for own, other in ((seam.a, seam.b), (seam.b, seam.a)):
-            if own.piece == name and other.piece in meshes and piece_face(other.piece) == "front":
-                idx = mesh.boundary[own.indices(len(mesh.boundary))]
-                return float(0.5 * (p[idx, 0].min() + p[idx, 0].max()))
-    return None
+    idx = [mesh.boundary[own.indices(len(mesh.boundary))] for seam in seams
+           for own, other in ((seam.a, seam.b), (seam.b, seam.a))
+           if own.piece == name and other.piece in meshes and piece_face(other.piece) == "front"]
+    if not idx:
+        return None
+    x = p[np.concatenate(idx), 0]
+    return float(0.5 * (x.min() + x.max()))
