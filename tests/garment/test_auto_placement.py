@@ -1,13 +1,21 @@
 """Automatic slots from piece names, DXF categories and seams: sleeves on the arm they are sewn
 to, trouser legs, bands and collars around, tops from the neck when sewn at the shoulders."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from efabric.garment.auto_placement import automatic_placements, piece_face, piece_role
+from efabric.garment.job import default_placements, scene_garment
 from efabric.patterns.mesh import mesh_piece
 from efabric.patterns.pieces import Piece
 from efabric.patterns.seams import BoundaryRange, Seam
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+sys.path.insert(0, str(EXAMPLES))
+from scenes import load_example  # noqa: E402
 
 
 @pytest.mark.parametrize(("name", "category", "role", "face"), [
@@ -77,3 +85,24 @@ def test_unsewn_sleeves_and_legs_take_left_then_right():
     placed = automatic_placements({n: meshes["skirt"] for n in trousers}, [])
     assert [placed[n].slot for n in trousers] == ["left_leg_front", "right_leg_back", "right_leg_front",
                                                   "left_leg_back"]
+
+
+@pytest.mark.parametrize(("example", "expected"), [
+    ("tee/scene.toml", {"REGULAR TEEFR": ("front", "neck"), "REGULAR TEEBK": ("back", "neck"),
+                        "REGULAR TEESL1": ("left_arm", "shoulder_left"),
+                        "REGULAR TEESL1 R": ("right_arm", "shoulder_right")}),
+    ("gmh1006f18/scene.toml", {"GMH1006FFR": ("front", "neck"), "GMH1006FBK": ("back", "neck"),
+                               "GMH1006FSL": ("right_arm", "shoulder_right"),
+                               "GMH1006FSL L": ("left_arm", "shoulder_left"),
+                               "GMH1006FNR": ("around", "neck")}),
+])
+def test_the_example_garments_are_placed_by_their_seams(shared, example, expected):
+    """The real AccuMark patterns: sleeves on the arm of the armhole they are sewn to (the tee's
+    drawn halves are the body's left; GMH's drawn sleeve is sewn to the right armholes), front
+    and back from the neck (shoulder seams), the neck rib around the neck."""
+    if not (shared / "data" / "real").is_dir():
+        pytest.skip("../shared/data/real is not present")
+    path = EXAMPLES / example
+    garment = scene_garment(load_example(path, shared), path.parent)
+    placed = default_placements(garment, None)
+    assert {n: (p.slot, p.height) for n, p in placed.items()} == expected
