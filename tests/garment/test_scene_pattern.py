@@ -85,3 +85,22 @@ def test_pattern_plot_draws_a_pattern_file_as_read(real_data, tmp_path, capsys):
     assert run(["pattern", "plot", str(tank), "-o", str(out), "--indices", "--json"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert '"notches": 6' in capsys.readouterr().out  # 3 a half piece, as the DXF's layer 4 holds
+
+
+def test_a_scene_dresses_a_parametric_body_of_its_own_measurements(tmp_path):
+    from efabric.garment.job import scene_avatar
+
+    path = tmp_path / "scene.toml"
+    path.write_text('[avatar]\nsource = "female"\nmeasurements = { waist = 0.72, hip = 0.99 }\n',
+                    encoding="utf-8")
+    body = scene_avatar(load_scene(path), tmp_path)
+    # generate_body calibrates the mesh's tape-measure girths to the targets; the bust stays the preset's
+    assert body.sections["waist"].girth == pytest.approx(0.72, rel=0.01)
+    assert body.sections["hip"].girth == pytest.approx(0.99, rel=0.01)
+    assert body.sections["bust"].girth == pytest.approx(0.92, rel=0.01)
+    path.write_text('[avatar]\nsource = "female"\nmeasurements = { waist = 1.2 }\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match="avatar.measurements: the waist must be smaller"):
+        scene_avatar(load_scene(path), tmp_path)
+    path.write_text('[avatar]\nsource = "body.obj"\nmeasurements = { hip = 1.0 }\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match="source must be default, female or male"):
+        load_scene(path)

@@ -360,11 +360,20 @@ def scene_garment(scene: Scene, base: Path) -> PreparedGarment:
 
 
 def scene_avatar(scene: Scene, base: Path):
-    """The scene's avatar: a bundled parametric preset or a body mesh file."""
+    """The scene's avatar: a bundled parametric preset, a parametric body of the scene's measurements
+    (the preset's for those not given), or a body mesh file."""
     from efabric.avatar.loading import load_avatar
-    from efabric.avatar.parametric import default_avatar
+    from efabric.avatar.parametric import PRESETS, default_avatar, generate_body
 
     source = scene.avatar.source
+    preset = "female" if source == "default" else source
+    if scene.avatar.measurements is not None:
+        given = scene.avatar.measurements.model_dump(exclude_none=True)
+        try:
+            measured = replace(PRESETS[preset](), **given)
+        except ValueError as err:
+            raise ConfigError(str(err), item="avatar.measurements") from None
+        return generate_body(measured)
     if source in ("default", "female", "male"):
-        return default_avatar("female" if source == "default" else source)
+        return default_avatar(preset)
     return load_avatar(base / source, units=scene.avatar.units)

@@ -73,9 +73,29 @@ class GarmentSettings(Section):
         return self.unfold or None
 
 
+class BodyMeasurements(Section):
+    """A parametric body's measurements (avatar.parametric.Measurements), m; unset ones: the preset's."""
+
+    height: float | None = Field(None, ge=1.0, le=2.3)
+    bust: float | None = Field(None, ge=0.5, le=2.0, description="tape-measure girth")
+    waist: float | None = Field(None, ge=0.4, le=2.0, description="tape-measure girth")
+    hip: float | None = Field(None, ge=0.5, le=2.0, description="tape-measure girth")
+    inseam: float | None = Field(None, ge=0.4, le=1.2, description="crotch height")
+    arm_length: float | None = Field(None, ge=0.3, le=1.0, description="acromion to wrist")
+    arm_angle_deg: float | None = Field(None, ge=10.0, le=90.0, description="arms from vertical")
+
+
 class AvatarSettings(Section):
     source: str = Field("default", description="'default', 'female', 'male', or a mesh file")
     units: Literal["m", "cm", "mm", "inch"] | None = None
+    measurements: BodyMeasurements | None = Field(
+        None, description="a parametric body of these measurements (source: its preset)")
+
+    @model_validator(mode="after")
+    def _measured_preset(self) -> AvatarSettings:
+        if self.measurements is not None and self.source not in ("default", "female", "male"):
+            raise _refuse("measurements make a parametric body: source must be default, female or male")
+        return self
 
 
 class MaterialSettings(Section):
