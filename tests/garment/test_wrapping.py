@@ -143,3 +143,28 @@ def test_a_wrapped_garmentcode_placement_is_written_and_read_back_to_the_same_po
     after = place_garment(garment.meshes, read, body)
     for name in garment.meshes:
         np.testing.assert_allclose(after[name], placed[name], atol=1e-9)
+
+
+def test_the_wrapped_placement_is_the_same_whatever_the_hash_seed(real_data):
+    # the pieces wrapped together were once a set of names, whose order (and so the wrap) changed
+    # from run to run with Python's string hash seed: the shirt example failed one run in two
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib, numpy as np\n"
+        "from efabric.avatar.loading import load_avatar\n"
+        "from efabric.garment.assemble import place_garment\n"
+        "from efabric.garment.garmentcode import garmentcode_garment\n"
+        f"folder = {str(real_data / 'garmentcode')!r}\n"
+        "g, p = garmentcode_garment(folder + '/shirt_mean_specification.json', spacing=0.08, lift=0.1,\n"
+        "                           wrap=0.02)\n"
+        "body = load_avatar(folder + '/mean_all.obj', units='m', up='y', recentre=False)\n"
+        "x = place_garment(g.meshes, p, body)\n"
+        "print(hashlib.md5(np.concatenate([x[n] for n in g.meshes]).tobytes()).hexdigest())\n"
+    )
+    digests = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                              env={**os.environ, "PYTHONHASHSEED": seed}).stdout
+               for seed in ("1", "2", "3")}
+    assert len(digests) == 1, digests

@@ -112,8 +112,10 @@ def place_garment(
     missing = [n for n in meshes if n not in placements]
     if missing:
         raise ConfigError(f"no placement for pieces: {', '.join(missing)}")
-    together = {n for n in meshes if placements[n].transform is not None and placements[n].wrap
-                and not placements[n].extent}
+    # in the pieces' order, not a set's: the wrap depends on it (the pieces' mean normal takes the
+    # first one's side), and a set of names iterates in an order that changes with the hash seed
+    together = [n for n in meshes if placements[n].transform is not None and placements[n].wrap
+                and not placements[n].extent]
     out = {n: place_piece(m.vertices, m.grain, replace(placements[n], wrap=False) if n in together
                           else placements[n], avatar) for n, m in meshes.items()}
     if together:

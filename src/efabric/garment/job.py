@@ -376,4 +376,5 @@ def scene_avatar(scene: Scene, base: Path):
         return generate_body(measured)
     if source in ("default", "female", "male"):
         return default_avatar(preset)
-    return load_avatar(base / source, units=scene.avatar.units)
+    return load_avatar(base / source, units=scene.avatar.units, up=scene.avatar.up,
+                       recentre=scene.avatar.recentre)

@@ -88,6 +88,9 @@ class BodyMeasurements(Section):
 class AvatarSettings(Section):
     source: str = Field("default", description="'default', 'female', 'male', or a mesh file")
     units: Literal["m", "cm", "mm", "inch"] | None = None
+    up: Literal["y", "z"] | None = Field(None, description="a mesh's up axis (omitted: its longer of y, z)")
+    recentre: bool = Field(True, description="a mesh's feet put on z = 0, its box centred on x = y = 0; "
+                           "false keeps its own frame (a GarmentCode body, whose patterns share it)")
     measurements: BodyMeasurements | None = Field(
         None, description="a parametric body of these measurements (source: its preset)")
 
