@@ -133,8 +133,9 @@ def test_self_intersecting_outline_is_refused_before_triangle():
 def test_property_random_star_polygons(n, aspect, scale, seed):
     rng = np.random.default_rng(seed)
     t = np.sort(rng.uniform(0, 2 * np.pi, n))
-    if len(np.unique(t)) < n:
-        return
+    gaps = np.diff(np.append(t, t[0] + 2 * np.pi))
+    if len(np.unique(t)) < n or gaps.max() >= np.pi:
+        return  # an angular gap of pi or more leaves the origin outside: not a star, may cross itself
     r = scale * rng.uniform(0.5, 1.0, n)
     outline = np.column_stack([r * np.cos(t), aspect * r * np.sin(t)])
     piece = Piece("s", outline)
