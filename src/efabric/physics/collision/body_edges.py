@@ -9,12 +9,9 @@ from numba import njit
 
 from efabric.physics.collision.checks import mesh_edges
 from efabric.physics.collision.geometry import mesh_normals
-from efabric.physics.collision.penalty import plane_penalty
+from efabric.physics.collision.penalty import FrozenPlanePenalty
 from efabric.physics.collision.self_kernels import segment_closest
 from efabric.physics.collision.spatial_hash import SpatialHash, query_box
-from efabric.physics.constraints import VertexConstraints
-from efabric.physics.forces.base import ForceResult
-from efabric.physics.sparse import BlockPattern
 
 DEPTH = 2.5  # thicknesses below a ridge at which a cloth edge is still caught
 PARALLEL = 0.05  # sin of the angle below which two edges count as parallel (vertex terms hold them)
@@ -65,35 +62,27 @@ def _nearest_ridges(x, cloth_edges, body, body_edges, ridge_n, lo, hi, cell, sta
     return ridge, param
 
 
-class BodyEdgeRepulsion:
-    """ForceTerm and CollisionHandler: a cloth edge that a body ridge (a convex edge, `_ridges`)
-    cuts, its closest point to the ridge up to DEPTH thicknesses under it, is pushed out along the
-    ridge's normal n (the mean of its faces'), f = k (h - g) w_i n on the edge's two vertices
-    (weights 1 - s, s) while its height g over the ridge is under the thickness h.
+class BodyEdgeRepulsion(FrozenPlanePenalty):
+    """A cloth edge that a body ridge (a convex edge, `_ridges`) cuts, its closest point to the
+    ridge up to DEPTH thicknesses under it, is pushed out along the ridge's normal n (the mean of
+    its faces'), f = k (h - g) w_i n on the edge's two vertices (weights 1 - s, s) while its height
+    g over the ridge is under the thickness h (FrozenPlanePenalty). The body is still.
 
     Only edges already cut are caught: tracking every edge near a ridge as well (up to 2 thicknesses
-    above) held cloth off the ridges but left more crossings elsewhere (demo skirt 0 -> 8 / 22 / 2).
-    Pairs, weights and normals are found at the start of each step (begin_step) and held over it,
-    so the force is smooth in x for Newton; k as BodyFaceRepulsion's. The body is still."""
+    above) held cloth off the ridges but left more crossings elsewhere (demo skirt 0 -> 8 / 22 / 2)."""
 
     def __init__(self, body_vertices: np.ndarray, body_faces: np.ndarray, triangles: np.ndarray,
                  mass: np.ndarray, thickness: float = 4e-3, stiffness: float | None = None):
+        super().__init__(mesh_edges(triangles), mass, thickness, stiffness)
         self.body = np.ascontiguousarray(body_vertices, dtype=float)
         faces = np.asarray(body_faces, dtype=np.int64)
         edges = mesh_edges(faces)
         normals, ridge = _ridges(self.body, faces, edges)
         self.body_edges = np.ascontiguousarray(edges[ridge])
         self.ridge_normals = np.ascontiguousarray(normals[ridge])
-        self.edges = np.ascontiguousarray(mesh_edges(triangles))
-        self.n = len(mass)
-        self.thickness = float(thickness)
-        mean = float(np.mean(mass))
-        self.stiffness = 1000.0 * mean * 9.81 / thickness if stiffness is None else float(stiffness)
+        self.edges = self.elements
         ends = self.body[self.body_edges]
         self._hash = SpatialHash(ends.min(axis=1), ends.max(axis=1), cell=max(10.0 * self.thickness, 1e-3))
-        self._pattern = BlockPattern(self.edges, self.n)
-        self._pairs = None
-        self.stats = {"pairs": 0}
 
     def _find(self, x: np.ndarray):
         h = self._hash
@@ -107,21 +96,6 @@ class BodyEdgeRepulsion:
         # points gives it, and the height stays right as the closest point slides along the ridge
         base = np.einsum("ij,ij->i", self.body[self.body_edges[e, 0]], n)
         return hit, np.column_stack([1.0 - s[hit], s[hit]]), n, base
-
-    def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
-        self._pairs = self._find(x)
-        self.stats["pairs"] = len(self._pairs[0])
-
-    def end_step(self, x_start, x_end, v_end, dt):
-        return x_end, v_end
-
-    def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
-        """Penalty forces (n, 3) N with energy 1/2 k (h - g)^2 and dfdx = -k w_i w_j n n^T."""
-        if self._pairs is None:
-            self._pairs = self._find(x)
-        edge, w, n, base = self._pairs
-        return plane_penalty(x, self.edges, edge, w, n, base, self.thickness, self.stiffness, self._pattern,
-                             jacobian)
 
 
 def _ridges(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

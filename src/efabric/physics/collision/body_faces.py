@@ -7,11 +7,8 @@ import numpy as np
 from numba import njit
 
 from efabric.physics.collision.geometry import mesh_normals
-from efabric.physics.collision.penalty import plane_penalty
+from efabric.physics.collision.penalty import FrozenPlanePenalty
 from efabric.physics.collision.spatial_hash import SpatialHash, query_box
-from efabric.physics.constraints import VertexConstraints
-from efabric.physics.forces.base import ForceResult
-from efabric.physics.sparse import BlockPattern
 
 SEARCH = 2.0  # thicknesses above a body vertex within which its cloth triangle is tracked
 DEPTH = 2.5  # thicknesses below a cloth triangle at which a body vertex is still caught
@@ -62,28 +59,19 @@ def _lowest_hits(bv, bn, x, tris, lo, hi, cell, start, items, above, below):
     return tri, gap, w
 
 
-class BodyFaceRepulsion:
-    """ForceTerm and CollisionHandler: for each body vertex b under a cloth triangle (its outward
-    ray meets the triangle at height s < SEARCH thicknesses), the triangle's point above b is
-    pushed out along b's normal, f = k (h - s) w_i n on the triangle's corners while s < h.
-
-    Pairs, weights and normals are found at the start of each step (begin_step) and held over it,
-    so the force is smooth in x for Newton; k defaults to the SelfCollider's, 1000 mean vertex
-    weights per thickness. The body is still (its vertices are hashed once)."""
+class BodyFaceRepulsion(FrozenPlanePenalty):
+    """For each body vertex b under a cloth triangle (its outward ray meets the triangle at height
+    s < SEARCH thicknesses), the triangle's point above b is pushed out along b's normal,
+    f = k (h - s) w_i n on the triangle's corners while s < h (FrozenPlanePenalty). The body is
+    still (its vertices are hashed once)."""
 
     def __init__(self, body_vertices: np.ndarray, body_faces: np.ndarray, triangles: np.ndarray,
                  mass: np.ndarray, thickness: float = 4e-3, stiffness: float | None = None):
+        super().__init__(triangles, mass, thickness, stiffness)
         self.body = np.ascontiguousarray(body_vertices, dtype=float)
         self.normals = np.ascontiguousarray(mesh_normals(self.body, np.asarray(body_faces, np.int64))[2])
-        self.tris = np.ascontiguousarray(triangles, dtype=np.int64)
-        self.n = len(mass)
-        self.thickness = float(thickness)
-        mean = float(np.mean(mass))
-        self.stiffness = 1000.0 * mean * 9.81 / thickness if stiffness is None else float(stiffness)
+        self.tris = self.elements
         self._hash = SpatialHash(self.body, self.body, cell=max(10.0 * self.thickness, 1e-3))
-        self._pattern = BlockPattern(self.tris, self.n)  # a pair couples its triangle's corners
-        self._pairs = None
-        self.stats = {"pairs": 0}
 
     def _find(self, x: np.ndarray):
         h = self._hash
@@ -91,19 +79,5 @@ class BodyFaceRepulsion:
                                    h.lo, h.hi, h.cell, h.start, h.items, SEARCH * self.thickness,
                                    DEPTH * self.thickness)
         hit = np.flatnonzero(tri >= 0)
-        return tri[hit], w[hit], self.normals[hit], self.body[hit]
-
-    def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
-        self._pairs = self._find(x)
-        self.stats["pairs"] = len(self._pairs[0])
-
-    def end_step(self, x_start, x_end, v_end, dt):
-        return x_end, v_end
-
-    def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
-        """Penalty forces (n, 3) N with energy 1/2 k (h - s)^2 and dfdx = -k w_i w_j n n^T."""
-        if self._pairs is None:
-            self._pairs = self._find(x)
-        tri, w, n, b = self._pairs
-        return plane_penalty(x, self.tris, tri, w, n, np.einsum("ij,ij->i", b, n), self.thickness,
-                             self.stiffness, self._pattern, jacobian)
+        n = self.normals[hit]
+        return tri[hit], w[hit], n, np.einsum("ij,ij->i", self.body[hit], n)

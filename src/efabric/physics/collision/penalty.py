@@ -1,10 +1,12 @@
 """The contact penalty shared by the two-way body terms: a point of a cloth element (weights w on
-its k vertices) kept at height h over a plane with normal n, f = k_p (h - g) w_i n while g < h."""
+its k vertices) kept at height h over a plane with normal n, f = k_p (h - g) w_i n while g < h,
+its pairs found at the start of each step and held over it (FrozenPlanePenalty)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from efabric.physics.constraints import VertexConstraints
 from efabric.physics.forces.base import ForceResult
 from efabric.physics.sparse import BlockPattern
 
@@ -31,3 +33,38 @@ def plane_penalty(x: np.ndarray, elements: np.ndarray, chosen: np.ndarray, w: np
     blocks = -stiffness * np.einsum("pa,pb,pr,pc->parbc", wa, wa, na, na).reshape(len(on), size, size)
     data = np.bincount(pattern.slots[chosen[on]].ravel(), weights=blocks.ravel(), minlength=pattern.nnz)
     return ForceResult(forces, pattern.matrix(data), None, energy)
+
+
+class FrozenPlanePenalty:
+    """ForceTerm and CollisionHandler over cloth `elements` (triangles or edges): `_find(x)` gives
+    the pairs (element, weights, normal, plane offset) at the start of each step, held over it so
+    the force is smooth in x for Newton; k_p defaults to the SelfCollider's, 1000 mean vertex
+    weights per thickness."""
+
+    def __init__(self, elements: np.ndarray, mass: np.ndarray, thickness: float, stiffness: float | None):
+        self.elements = np.ascontiguousarray(elements, dtype=np.int64)
+        self.n = len(mass)
+        self.thickness = float(thickness)
+        mean = float(np.mean(mass))
+        self.stiffness = 1000.0 * mean * 9.81 / thickness if stiffness is None else float(stiffness)
+        self._pattern = BlockPattern(self.elements, self.n)  # a pair couples its element's vertices
+        self._pairs = None
+        self.stats = {"pairs": 0}
+
+    def _find(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def begin_step(self, x: np.ndarray, v: np.ndarray, dt: float, constraints: VertexConstraints) -> None:
+        self._pairs = self._find(x)
+        self.stats["pairs"] = len(self._pairs[0])
+
+    def end_step(self, x_start, x_end, v_end, dt):
+        return x_end, v_end
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
+        """Penalty forces (n, 3) N with energy 1/2 k_p (h - g)^2 and dfdx = -k_p w_i w_j n n^T."""
+        if self._pairs is None:
+            self._pairs = self._find(x)
+        chosen, w, n, base = self._pairs
+        return plane_penalty(x, self.elements, chosen, w, n, base, self.thickness, self.stiffness,
+                             self._pattern, jacobian)
