@@ -55,6 +55,10 @@ def test_pattern_files_are_joined_and_a_repeated_piece_name_names_the_file(tmp_p
     with pytest.raises(PatternError, match="also in skirt.dxf") as err:
         read_pattern_files([skirt, tmp_path / "again.dxf"])
     assert "again.dxf" in str(err.value)
+    shutil.copy(dress, tmp_path / "dress again.dxf")
+    with pytest.raises(PatternError, match="also in dress.dxf") as err:  # the file it came from
+        read_pattern_files([skirt, dress, tmp_path / "dress again.dxf"])
+    assert "dress again.dxf" in str(err.value)
 
 
 def test_a_garmentcode_pattern_brings_its_own_placement_and_refuses_a_seam_file(real_data, tmp_path):

@@ -39,12 +39,14 @@ def read_pattern_files(files: str | Path | Sequence[str | Path], units: str | No
     if not paths:
         raise PatternError("no pattern file given")
     pattern, seams = read_pattern_file(paths[0], units, size)
+    came_from = dict.fromkeys(pattern.names(), paths[0].name)
     for path in paths[1:]:
         more, more_seams = read_pattern_file(path, units, size)
         for piece in more.pieces:
-            if piece.name in pattern.names():
-                raise PatternError(f"piece {piece.name!r} is also in {paths[0].name}", path=path)
+            if piece.name in came_from:
+                raise PatternError(f"piece {piece.name!r} is also in {came_from[piece.name]}", path=path)
             pattern.add(piece)
+            came_from[piece.name] = path.name
         seams = seams + more_seams
     return pattern, seams
 
@@ -74,23 +76,17 @@ def import_pattern(
     if seam_file is not None:
         data = read_seam_file(seam_file)
         for name in data.drops:
-            if name not in pattern.names():
-                raise PatternError(f"drop of a piece the pattern does not have (pieces: "
-                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            _require_piece(pattern, name, "drop", seam_file)
             pattern, seams = delete_piece(pattern, seams, name)
         for name, index, fraction in data.splits:
-            if name not in pattern.names():
-                raise PatternError(f"split of a piece the pattern does not have (pieces: "
-                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            _require_piece(pattern, name, "split", seam_file)
             try:
                 pattern = split_edge(pattern, name, index, fraction)
             except PatternError as err:
                 raise PatternError(err.problem, path=seam_file, item=name) from None
         mirrors = data.mirrors
         for new, name in mirrors.items():
-            if name not in pattern.names():
-                raise PatternError(f"mirror of a piece the pattern does not have (pieces: "
-                                   f"{', '.join(pattern.names())})", path=seam_file, item=name)
+            _require_piece(pattern, name, "mirror", seam_file)
             pattern = mirror_piece(pattern, [], name, "grain", new)[0]
         seams = seams + data.seams
         for piece, points in data.belt.items():
@@ -121,12 +117,17 @@ def import_pattern(
     return pattern, seams, report
 
 
+def _require_piece(pattern: Pattern, name: str, kind: str, seam_file: str | Path) -> None:
+    """A seam file's `kind` record names a piece the pattern has, or PatternError naming it."""
+    if name not in pattern.names():
+        raise PatternError(f"{kind} of a piece the pattern does not have (pieces: "
+                           f"{', '.join(pattern.names())})", path=seam_file, item=name)
+
+
 def _outline_points(pattern: Pattern, name: str, ends: tuple[int, int], kind: str,
                     seam_file: str | Path) -> np.ndarray:
     """The (2, 2) outline points of a seam file's `fold` or `grain` record NAME START END."""
-    if name not in pattern.names():
-        raise PatternError(f"{kind} of a piece the pattern does not have "
-                           f"(pieces: {', '.join(pattern.names())})", path=seam_file, item=name)
+    _require_piece(pattern, name, kind, seam_file)
     outline = pattern.piece(name).outline
     if max(ends) >= len(outline):
         raise PatternError(f"{kind} {ends[0]}-{ends[1]}: the outline has vertices 0..{len(outline) - 1}",
