@@ -104,5 +104,5 @@ def test_the_example_garments_are_placed_by_their_seams(shared, example, expecte
         pytest.skip("../shared/data/real is not present")
     path = EXAMPLES / example
     garment = scene_garment(load_example(path, shared), path.parent)
-    placed = default_placements(garment, None)
+    placed = default_placements(garment)
     assert {n: (p.slot, p.height) for n, p in placed.items()} == expected

@@ -39,7 +39,7 @@ def _positions(scene, garment, avatar):
 
 
 def test_no_section_is_the_automatic_placement(garment, avatar):
-    assert scene_placements(Scene(), garment, avatar) == default_placements(garment, avatar)
+    assert scene_placements(Scene(), garment, avatar) == default_placements(garment)
 
 
 def test_written_placement_read_back_gives_the_same_positions(tmp_path, garment, avatar):
@@ -171,7 +171,7 @@ def test_unknown_piece_and_landmark_name_the_key(tmp_path, garment, avatar):
 def test_a_placement_equal_to_the_default_dresses_the_same(tmp_path, garment, avatar):
     text = "[simulation]\nduration = 0.1\n[garment]\nspacing = 0.08\n"
     plain = _scene(tmp_path, text)
-    explicit = _scene(tmp_path, text + placement_toml(default_placements(garment, avatar)))
+    explicit = _scene(tmp_path, text + placement_toml(default_placements(garment)))
     assert explicit.placement
     a = run_dressing(garment, avatar, plain, tmp_path / "plain")
     b = run_dressing(garment, avatar, explicit, tmp_path / "explicit")

@@ -174,12 +174,12 @@ def scene_materials(scene: Scene, garment: PreparedGarment, base: Path | None = 
     return {n: chosen.get(n) or garment.materials.get(n) or default for n in garment.meshes}
 
 
-def default_placements(garment: PreparedGarment, avatar) -> dict[str, Placement]:
-    """Slots from the pieces' names, DXF categories and seams (`auto_placement`): sleeves and
-    trouser legs on their limbs, bands and collars around, front and back torso pieces at the
-    waist or, sewn at the shoulders, from the neck."""
+def default_placements(garment: PreparedGarment) -> dict[str, Placement]:
+    """The source's own placements (GarmentCode's), else slots from the pieces' names, DXF
+    categories and seams (`auto_placement`): sleeves and trouser legs on their limbs, bands and
+    collars around, front and back torso pieces at the waist or, sewn at the shoulders, from the neck."""
     categories = {p.name: p.category for p in garment.pattern.pieces} if garment.pattern else {}
-    return automatic_placements(garment.meshes, garment.seams, categories)
+    return automatic_placements(garment.meshes, garment.seams, categories) | garment.placements
 
 
 def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str, Placement]:
@@ -190,7 +190,7 @@ def scene_placements(scene: Scene, garment: PreparedGarment, avatar) -> dict[str
     if unknown:
         raise ConfigError(f"no such piece in the garment (pieces: {', '.join(garment.meshes)})",
                           item=f"placement.{unknown[0]}")
-    placements = default_placements(garment, avatar) | garment.placements
+    placements = default_placements(garment)
     for name, entry in scene.placement.items():
         mesh = garment.meshes[name]
         placed = placement_from_entry(entry.model_dump(exclude_none=True), placements[name], mesh.vertices,
@@ -208,7 +208,7 @@ def garment_cloth(
 ) -> GarmentCloth:
     """The garment's pieces placed around `avatar` (default_placements unless given) and assembled
     into one cloth, in one material or one per piece; `fixed` (piece, vertex) pairs are held."""
-    placements = placements or default_placements(garment, avatar)
+    placements = placements or default_placements(garment)
     positions = place_garment(garment.meshes, placements, avatar)
     if isinstance(materials, Material):
         materials = {n: materials for n in garment.meshes}
