@@ -18,7 +18,13 @@ class EfabricError(Exception):
     def message(self) -> str:
         parts = [p for p in (self.path, self.item) if p]
         prefix = ": ".join(parts)
-        return f"{prefix}: {self.problem}" if prefix else self.problem
+        return printable(f"{prefix}: {self.problem}" if prefix else self.problem)
+
+
+def printable(text: str) -> str:
+    """`text` with what UTF-8 cannot encode (lone surrogates standing for undecodable bytes of a
+    damaged file) as backslash escapes, so every stream and log handler can write it."""
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 class PatternError(EfabricError):

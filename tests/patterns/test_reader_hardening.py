@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import math
 import os
 import random
+import re
 import sys
 import time
 import warnings
@@ -346,6 +348,42 @@ def test_dxf_holes_covering_the_piece_are_refused(tmp_path):
         dxf_refused(tmp_path, doc, "holes cover the whole piece")
 
 
+def test_dxf_undecodable_bytes_are_escaped_in_logs_warnings_and_errors(tmp_path, caplog):
+    """A byte that is not UTF-8 reaches ezdxf's log (and our warning) and an error message as an
+    escape, never as a lone surrogate that a log handler, a terminal or a test runner cannot write."""
+    doc = new_doc()
+    square(doc.modelspace())
+    doc.saveas(tmp_path / "good.dxf")
+    data = (tmp_path / "good.dxf").read_bytes()
+    assert b"0\nCLASS\n" in data and b"\n100\nAcDbEntity" in data
+    (tmp_path / "entity.dxf").write_bytes(data.replace(b"0\nCLASS\n", b"0\n\xc3LASS\n", 1))
+    with caplog.at_level(logging.WARNING, logger="ezdxf"), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert read_dxf(tmp_path / "entity.dxf").pieces
+    texts = [r.getMessage() for r in caplog.records] + [str(w.message) for w in caught]
+    assert any("\\udcc3LASS" in t for t in texts)
+    for t in texts:
+        t.encode("utf-8")
+    (tmp_path / "code.dxf").write_bytes(data.replace(b"\n100\nAcDbEntity", b"\n1\xc30\nAcDbEntity", 1))
+    with pytest.raises(PatternError, match="not a readable DXF file") as info:
+        read_dxf(tmp_path / "code.dxf")
+    assert "\\udcc3" in str(info.value)
+    str(info.value).encode("utf-8")
+
+
+def test_dxf_crossing_contours_are_separate_pieces(tmp_path):
+    """Two contours that cross are two pieces (neither is a hole of the other); a contour wholly
+    inside the second is that one's hole. Judged by whole contours, not by one vertex of each."""
+    doc = new_doc()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (100, 0), (100, 100), (0, 100)], close=True)
+    msp.add_lwpolyline([(50, 50), (140, 50), (140, 140), (50, 140)], close=True)  # starts in the first
+    msp.add_lwpolyline([(120, 120), (130, 120), (130, 130), (120, 130)], close=True)  # in the second only
+    pieces = sorted(read_doc(tmp_path, doc, units="mm").pieces, key=lambda p: -p.area)
+    assert [len(p.holes) for p in pieces] == [0, 1]
+    assert [p.area for p in pieces] == pytest.approx([0.1**2, 0.09**2 - 0.01**2], rel=1e-12)
+
+
 def test_dxf_zero_area_outline(tmp_path):
     doc = new_doc()
     doc.modelspace().add_lwpolyline([(0, 0), (100, 0), (200, 0)], close=True)
@@ -509,8 +547,10 @@ def mutate_dxf_values(lines: list[str], rng: random.Random) -> list[str]:
 
 def generic_dxf(path: Path) -> Path:
     """A generic CAD DXF: a polyline with bulges and a hole, LINE/ARC chains, a circle, an ellipse,
-    a spline, a block reference and a text label."""
-    doc = new_doc()
+    a spline, a block reference and a text label. The same bytes on every run (R2000 writes a
+    fixed list of classes; dates, GUIDs and ezdxf's stamp fixed), so the seeded mutations are too."""
+    doc = ezdxf.new("R2000")
+    doc.units = 4  # mm
     msp = doc.modelspace()
     msp.add_lwpolyline([(0, 0, 0, 0, 0.3), (300, 0), (300, 400, 0, 0, -0.2), (0, 400)], format="xyseb",
                        close=True)
@@ -525,7 +565,15 @@ def generic_dxf(path: Path) -> Path:
     block = doc.blocks.new("PIECE")
     square(block, 80)
     msp.add_blockref("PIECE", (0, 600))
-    doc.saveas(path)
+    fixed = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        doc.saveas(path)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = fixed
+    # ezdxf's own stamp ("1.4.5 @ <when written>") is the one time left
+    text = re.sub(r"^(\S+ @ )\S+$", r"\g<1>2000-01-01T00:00:00+00:00", path.read_text(), flags=re.M)
+    path.write_text(text)
     return path
 
 

@@ -29,10 +29,11 @@ from efabric.patterns.dxf_common import (
     drop_duplicate_loops,
     flatten,
     layer_of,
+    nest,
     snap_indices,
     unit_scale,
 )
-from efabric.patterns.dxf_generic import file_units, nest
+from efabric.patterns.dxf_generic import file_units
 from efabric.patterns.pieces import Pattern, Piece
 from efabric.patterns.validate import check_outline
 
@@ -190,7 +191,7 @@ def read_piece(pb: PieceBlock, sample: PieceBlock | None, scale: float, tol: flo
     if not boundary:
         raise PatternError("no boundary on layer 1", path=path, item=label)
     loops = drop_duplicate_loops(chain_loops(boundary, tol, path, item=label), tol, path, label)
-    groups = nest(loops)
+    groups = nest(loops, tol)
     if len(groups) != 1:
         raise PatternError(
             f"{len(groups)} separate boundaries on layer 1, expected one", path=path, item=label

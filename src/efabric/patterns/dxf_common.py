@@ -14,7 +14,7 @@ import ezdxf
 import numpy as np
 from ezdxf.math import arc_angle_span_deg, arc_segment_count
 
-from efabric.errors import PatternError
+from efabric.errors import PatternError, printable
 from efabric.patterns.pieces import polygon_area
 
 UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "inch": 0.0254, "in": 0.0254, "ft": 0.3048}
@@ -45,9 +45,20 @@ class _LogToWarnings(logging.Handler):
         warnings.warn(f"ezdxf: {record.getMessage()}", stacklevel=2)
 
 
+class _PrintableRecords(logging.Filter):
+    """ezdxf quotes a damaged file's undecodable bytes as lone surrogates; escaped here, before any
+    handler (this module's, the application's, a test runner's) has to encode them."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.msg, record.args = printable(record.getMessage()), None
+        return True
+
+
 _EZDXF_LOG = logging.getLogger("ezdxf")
 if not any(isinstance(h, _LogToWarnings) for h in _EZDXF_LOG.handlers):
     _EZDXF_LOG.addHandler(_LogToWarnings(logging.WARNING))
+if not any(isinstance(f, _PrintableRecords) for f in _EZDXF_LOG.filters):
+    _EZDXF_LOG.addFilter(_PrintableRecords())
 
 
 def open_dxf(path: str | Path) -> ezdxf.document.Drawing:
@@ -337,14 +348,49 @@ def distance_to_loop(point: np.ndarray, loop: np.ndarray) -> float:
     return float(np.hypot(*(a + t[:, None] * ab - point).T).min())
 
 
+def points_in_polygon(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd rule ray casting for each of `points` (n, 2), in blocks of bounded size."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    inside = np.zeros(len(points), dtype=bool)
+    block = max(1, 2**20 // max(len(poly), 1))
+    for s in range(0, len(points), block):
+        x, y = points[s : s + block, :1], points[s : s + block, 1:]
+        straddle = (a[:, 1] > y) != (b[:, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+        inside[s : s + block] = np.count_nonzero(straddle & (x < xc), axis=1) % 2 == 1
+    return inside
+
+
 def point_in_polygon(point: np.ndarray, poly: np.ndarray) -> bool:
     """Even-odd rule ray casting."""
-    x, y = point
-    a, b = poly, np.roll(poly, -1, axis=0)
-    straddle = (a[:, 1] > y) != (b[:, 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-    return bool(np.count_nonzero(straddle & (x < xc)) % 2)
+    return bool(points_in_polygon(point, poly)[0])
+
+
+def loop_inside(inner: np.ndarray, outer: np.ndarray, tol: float) -> bool:
+    """Whether every vertex of `inner` lies inside `outer` or within `tol` of its boundary."""
+    return all(distance_to_loop(q, outer) <= tol for q in inner[~points_in_polygon(inner, outer)])
+
+
+def nest(loops: list[np.ndarray], tol: float) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """Group loops into (outline, holes) by the smallest loop wholly enclosing each (within `tol`):
+    a loop directly inside an outline is one of its holes; a loop directly inside a hole, or inside
+    none, is an outline. Contours that cross each other are separate outlines."""
+    order = sorted(range(len(loops)), key=lambda k: -abs(polygon_area(loops[k])))
+    loops = [loops[k] for k in order]
+    lo = np.array([q.min(axis=0) for q in loops]).reshape(-1, 2)
+    hi = np.array([q.max(axis=0) for q in loops]).reshape(-1, 2)
+    outlines: dict[int, list[np.ndarray]] = {}
+    for k in range(len(loops)):
+        boxed = np.flatnonzero(np.all(lo[:k] - tol <= lo[k], axis=1) & np.all(hi[k] <= hi[:k] + tol, axis=1))
+        # sorted by area, so the last enclosing loop is the smallest
+        parent = next((int(j) for j in boxed[::-1] if loop_inside(loops[k], loops[j], tol)), None)
+        if parent is not None and parent in outlines:
+            outlines[parent].append(loops[k])
+        else:
+            outlines[k] = []
+    return [(loops[k], holes) for k, holes in outlines.items()]
 
 
 def drop_duplicate_loops(

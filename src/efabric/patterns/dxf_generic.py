@@ -20,10 +20,11 @@ from efabric.patterns.dxf_common import (
     distance_to_loop,
     drop_duplicate_loops,
     flatten,
+    nest,
     point_in_polygon,
     unit_scale,
 )
-from efabric.patterns.pieces import Pattern, Piece, polygon_area
+from efabric.patterns.pieces import Pattern, Piece
 from efabric.patterns.validate import check_outline
 
 
@@ -87,25 +88,6 @@ def curve_entities(entities, depth: int = 0):
             yield e
 
 
-def nest(loops: list[np.ndarray]) -> list[tuple[np.ndarray, list[np.ndarray]]]:
-    """Group loops into (outline, holes): a loop inside an odd number of others is a hole of the
-    smallest loop enclosing it; loops inside an even number (0, 2, ...) are outlines."""
-    order = sorted(range(len(loops)), key=lambda k: -abs(polygon_area(loops[k])))
-    loops = [loops[k] for k in order]
-    lo = np.array([q.min(axis=0) for q in loops]).reshape(-1, 2)
-    hi = np.array([q.max(axis=0) for q in loops]).reshape(-1, 2)
-    parents: list[list[int]] = []
-    for k in range(len(loops)):
-        q = loops[k][0]
-        boxed = np.flatnonzero(np.all(lo[:k] <= q, axis=1) & np.all(q <= hi[:k], axis=1))
-        parents.append([int(j) for j in boxed if point_in_polygon(q, loops[j])])
-    outlines = {k: [] for k in range(len(loops)) if len(parents[k]) % 2 == 0}
-    for k, ps in enumerate(parents):
-        if len(ps) % 2 == 1:
-            outlines[max(ps)].append(loops[k])  # sorted by area: the last enclosing loop is the smallest
-    return [(loops[k], holes) for k, holes in outlines.items()]
-
-
 def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: float) -> Pattern:
     """Pieces from every closed contour of the model space, lengths in metres, grain +y."""
     unit = file_units(doc, path, units)
@@ -128,7 +110,7 @@ def read_generic(doc, path: str | Path, *, units: str | None, chord_tolerance: f
     loops, chains = chain_curves(curves, chord_tolerance, path)
     if len(loops) > MAX_LOOPS:
         raise PatternError(f"{len(loops)} closed contours, more than {MAX_LOOPS}", path=path)
-    groups = nest(drop_duplicate_loops(loops, chord_tolerance, path))
+    groups = nest(drop_duplicate_loops(loops, chord_tolerance, path), chord_tolerance)
     marks = host_open_chains(groups, chains, chord_tolerance)
     names = piece_names(groups, texts(doc.modelspace(), scale), Path(path).stem)
     pattern = Pattern(source=str(path), units=unit)
