@@ -15,7 +15,7 @@ import warnings
 
 import typer
 
-from efabric.cli import lab, pattern, results, simulate
+from efabric.cli import lab, pattern, results, server, simulate
 from efabric.cli.output import error, one_line, os_error_problem
 from efabric.errors import EfabricError
 
@@ -59,6 +59,7 @@ pattern.register(app)
 simulate.register(app)
 app.add_typer(lab.lab_app, name="lab")
 results.register(app)
+server.register(app)
 
 
 def _click_errors() -> tuple[type[Exception], type[Exception]]:

@@ -1,0 +1,85 @@
+"""Jobs run by worker processes: a bundled-skirt job end to end (results, the live stream against
+the server's own .trj), cancel, a restart over the same data folder."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from efabric.io.frame_stream import decode_frame
+from efabric.io.trj import TrajectoryReader
+from tests.server.conftest import Server, serve
+
+LONGER = '[simulation]\nduration = 20\n[garment]\nbundled = "skirt"\nspacing = 0.1\n'
+
+
+def receive_stream(server: Server, job_id: str, **params) -> tuple[list[dict], list]:
+    """Every message of the job's frame stream: the JSON ones and the decoded frames."""
+    query = "&".join(f"{k}={v}" for k, v in {"token": server.token, **params}.items())
+    texts, frames = [], []
+    with server.client.websocket_connect(f"/api/v1/jobs/{job_id}/frames?{query}") as ws:
+        while True:
+            message = ws.receive()
+            if message.get("bytes") is not None:
+                frames.append(decode_frame(message["bytes"]))
+                continue
+            texts.append(json.loads(message["text"]))
+            if texts[-1]["type"] in ("end", "error"):
+                return texts, frames
+
+
+def test_a_skirt_job_end_to_end_with_its_live_frames(service: Server, tmp_path):
+    job = service.submit(label="skirt").json()
+    assert job["status"] == "queued"
+    texts, frames = receive_stream(service, job["id"])
+    hello, end = texts[0], texts[-1]
+    assert hello["type"] == "hello" and end == {"type": "end", "status": "done", "frames": len(frames),
+                                                  "dropped": 0}
+    assert "running" in [t.get("status") for t in texts if t["type"] == "status"]
+    done = service.wait(job["id"])
+    assert done["status"] == "done" and done["error"] is None and done["frames"] == len(frames)
+    assert set(done["files"]) == {"skirt.trj", "skirt.png", "summary.json"}
+    trj = tmp_path / "skirt.trj"
+    trj.write_bytes(service.client.get(f"/api/v1/jobs/{job['id']}/files/skirt.trj",
+                                       headers=service.headers).content)
+    reader = TrajectoryReader(trj)
+    assert len(reader) == len(frames) == 16 and reader.trailing_bytes == 0
+    assert hello["vertices"] == reader.topology.n_vertices
+    assert np.array_equal(hello["triangles"], reader.topology.triangles)
+    assert [f.index for f in frames] == list(range(len(reader)))
+    for frame in frames:
+        assert frame.job == done["number"] and frame.time == reader.time(frame.index)
+        assert np.abs(frame.positions - reader[frame.index]).max() <= frame.tolerance + 1e-7
+    summary = service.client.get(f"/api/v1/jobs/{job['id']}/files/summary.json", headers=service.headers)
+    assert summary.json() == done["summary"] and done["summary"]["trajectory"] == "skirt.trj"
+
+    texts, resumed = receive_stream(service, job["id"], **{"from": 10, "encoding": "float32"})
+    assert texts[0]["from"] == 10 and [f.index for f in resumed] == list(range(10, len(reader)))
+    assert all(np.array_equal(f.positions, reader[f.index]) for f in resumed)
+
+    service.client.close()  # the same data folder, a new server: the job and its files are still there
+    with serve(service.app.state.config.data, run_jobs=False) as client:
+        again = client.get(f"/api/v1/jobs/{job['id']}", headers=service.headers).json()
+        assert again["status"] == "done" and again["files"] == done["files"]
+        served = client.get(f"/api/v1/jobs/{job['id']}/files/skirt.trj", headers=service.headers)
+        assert served.content == trj.read_bytes()
+
+
+def test_cancel_stops_a_running_job_and_keeps_its_frames(service: Server):
+    job = service.submit({"scene.toml": LONGER}).json()
+    running = service.wait(job["id"], until=("running",))
+    while running["frames"] < 3:
+        time.sleep(0.1)
+        running = service.job(job["id"])
+    cancelled = service.client.post(f"/api/v1/jobs/{job['id']}/cancel", headers=service.headers).json()
+    assert cancelled["status"] == "cancelled"
+    scheduler = service.app.state.scheduler()
+    number = cancelled["number"]
+    while scheduler.pid(number) is not None:  # the worker stops (within a second or so)
+        time.sleep(0.05)
+    final = service.job(job["id"])
+    assert final["status"] == "cancelled" and final["files"] == ["scene.partial.trj"]
+    kept = service.app.state.config.jobs_folder / job["id"] / "out" / "scene.partial.trj"
+    assert len(TrajectoryReader(kept)) >= 3
