@@ -9,6 +9,7 @@ import zipfile
 import pytest
 
 from efabric.garment.scene import load_scene
+from efabric.server.frames import skip_to_newest
 from efabric.server.settings import BundleLimits
 from tests.server.conftest import SKIRT, Server, make_bundle, serve
 
@@ -216,3 +217,40 @@ def test_the_openapi_schema_and_docs_are_served(api: Server):
     assert {"/api/v1/jobs", "/api/v1/jobs/batch", "/api/v1/jobs/{job_id}", "/api/v1/jobs/{job_id}/cancel",
             "/api/v1/jobs/{job_id}/files/{name}", "/api/v1/jobs/{job_id}/links"} <= set(schema["paths"])
     assert api.client.get("/docs").status_code == 200
+
+
+def _stream_messages(api: Server, path: str) -> tuple[list[dict], int | None]:
+    """The JSON messages of a frame stream until it closes, and its close code."""
+    from starlette.websockets import WebSocketDisconnect
+
+    messages = []
+    with api.client.websocket_connect(path) as ws:
+        try:
+            while True:
+                messages.append(ws.receive_json())
+        except WebSocketDisconnect as closed:
+            return messages, closed.code
+
+
+def test_the_frame_stream_checks_its_token(api: Server):
+    job = api.submit().json()
+    other = api.token_for("bob")
+    for query, code in ((f"token={other}", 4404), ("token=forged", 4401), ("", 4401),
+                        (f"token={api.token}&encoding=png", 4400)):
+        messages, closed = _stream_messages(api, f"/api/v1/jobs/{job['id']}/frames?{query}")
+        assert closed == code and messages[0]["type"] == "error" and messages[0]["detail"]
+    api.client.post(f"/api/v1/jobs/{job['id']}/cancel", headers=api.headers)
+    link = api.client.post(f"/api/v1/jobs/{job['id']}/links", headers=api.headers).json()
+    messages, closed = _stream_messages(api, f"/api/v1/jobs/{job['id']}/frames?read={link['token']}")
+    assert [m["type"] for m in messages] == ["status", "end"] and messages[-1]["status"] == "cancelled"
+    assert closed == 1000
+
+
+@pytest.mark.parametrize(("next_index", "available", "max_behind", "expected"), [
+    (0, 10, 100, (0, 0)),  # within the bound: every frame
+    (0, 100, 100, (0, 0)),
+    (5, 106, 100, (105, 100)),  # beyond: the newest, the rest counted as dropped
+    (40, 200, 0, (40, 0)),  # 0: never skip
+])
+def test_a_lagging_live_viewer_skips_to_the_newest_frame(next_index, available, max_behind, expected):
+    assert skip_to_newest(next_index, available, max_behind) == expected
