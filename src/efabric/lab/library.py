@@ -264,17 +264,25 @@ def library() -> dict[str, Fabric]:
     return {f.name: f for f in _library()}
 
 
-def resolve_fabric(spec: str | Path, base: str | Path | None = None) -> Fabric:
-    """A fabric by library name (`efabric lab library`), or from a fabric or material TOML file; a
-    relative path is taken from `base` (the folder of the scene or project naming it) when given."""
+def material_file(spec: str | Path, base: str | Path | None = None) -> Path | None:
+    """The file a material spec names (from `base` when relative), or None for a library name: a
+    spec is a file when it ends in .toml, holds a "/" or names an existing path."""
     text = str(spec)
     path = Path(text)
     if base is not None and not path.is_absolute():
         path = Path(base) / path
-    if path.suffix == ".toml" or "/" in text or path.exists():
+    return path if path.suffix == ".toml" or "/" in text or path.exists() else None
+
+
+def resolve_fabric(spec: str | Path, base: str | Path | None = None) -> Fabric:
+    """A fabric by library name (`efabric lab library`), or from a fabric or material TOML file; a
+    relative path is taken from `base` (the folder of the scene or project naming it) when given."""
+    path = material_file(spec, base)
+    if path is not None:
         if not path.is_file():
             raise MaterialError("no such material file", path=str(path))
         return load_fabric(path)
+    text = str(spec)
     lib = library()
     if text in lib:
         return lib[text]
