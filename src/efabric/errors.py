@@ -47,6 +47,15 @@ class FormatError(EfabricError):
     """A binary or text file is truncated, foreign or from a newer format version."""
 
 
+class ServiceError(EfabricError):
+    """The efabric server refused a request (`status`: its HTTP status) or cannot be reached (None)."""
+
+    def __init__(self, problem: str, *, status: int | None = None, path: str | Path | None = None,
+                 item: str | None = None):
+        self.status = status
+        super().__init__(problem, path=path, item=item)
+
+
 class CheckFailed(EfabricError):
     """A run finished and wrote its results, but its final state fails a check (exit status 3)."""
 

@@ -15,7 +15,7 @@ import warnings
 
 import typer
 
-from efabric.cli import lab, pattern, results, server, simulate
+from efabric.cli import client, lab, pattern, results, server, simulate
 from efabric.cli.output import error, one_line, os_error_problem
 from efabric.errors import EfabricError
 
@@ -60,6 +60,7 @@ simulate.register(app)
 app.add_typer(lab.lab_app, name="lab")
 results.register(app)
 server.register(app)
+client.register(app)
 
 
 def _click_errors() -> tuple[type[Exception], type[Exception]]:

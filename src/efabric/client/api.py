@@ -1,0 +1,147 @@
+"""The HTTP calls of the service's API (prefix /api/v1), shared by the sync and async clients: what
+each request is, how its answer is read, and how failures become one-line ServiceErrors."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlencode
+
+import httpx
+
+from efabric.client.bundle import bundle_scene
+from efabric.client.jobs import Job, JobPage, ReadLink
+from efabric.errors import ConfigError, ServiceError
+
+API = "/api/v1"
+
+
+def server_url(url: str) -> str:
+    """The server's base URL: `http://` added to a bare host:port, no trailing slash."""
+    url = url.strip().rstrip("/")
+    return url if "://" in url else f"http://{url}"
+
+
+def frames_url(base: str, job_id: str, token: str | None, from_: int, encoding: str) -> str:
+    """The WebSocket URL of a job's live frames (ws:// for http://, wss:// for https://)."""
+    query = {"from": from_, "encoding": encoding} | ({"token": token} if token else {})
+    return f"ws{base.removeprefix('http')}{API}/jobs/{job_id}/frames?{urlencode(query)}"
+
+
+@dataclass(frozen=True)
+class Call:
+    """One request: method, path under /api/v1, httpx options, and the reading of its JSON answer."""
+
+    method: str
+    path: str
+    parse: Callable[[Any], Any]
+    options: dict = field(default_factory=dict)
+
+
+def _bundle(scene: str | Path | bytes) -> bytes:
+    return scene if isinstance(scene, bytes) else bundle_scene(scene)
+
+
+def _jobs(data: dict) -> list[Job]:
+    return [Job.from_json(j) for j in data["jobs"]]
+
+
+def submit(scene: str | Path | bytes, label: str | None = None) -> Call:
+    form = {"label": label} if label else {}
+    return Call("POST", "/jobs", Job.from_json,
+                {"files": {"bundle": ("scene.zip", _bundle(scene), "application/zip")}, "data": form})
+
+
+def batch(scene: str | Path | bytes, variants: list[dict]) -> Call:
+    return Call("POST", "/jobs/batch", _jobs,
+                {"files": {"bundle": ("scene.zip", _bundle(scene), "application/zip")},
+                 "data": {"variants": json.dumps(variants)}})
+
+
+def job(job_id: str) -> Call:
+    return Call("GET", f"/jobs/{job_id}", Job.from_json)
+
+
+def jobs(offset: int = 0, limit: int = 50) -> Call:
+    return Call("GET", "/jobs", lambda d: JobPage(_jobs(d), int(d["total"])),
+                {"params": {"offset": offset, "limit": limit}})
+
+
+def cancel(job_id: str) -> Call:
+    return Call("POST", f"/jobs/{job_id}/cancel", Job.from_json)
+
+
+def delete(job_id: str) -> Call:
+    return Call("DELETE", f"/jobs/{job_id}", lambda _: None)
+
+
+def link(job_id: str) -> Call:
+    return Call("POST", f"/jobs/{job_id}/links", lambda d: ReadLink(d["token"], d["url"]))
+
+
+def file_path(job_id: str, name: str) -> str:
+    return f"{API}/jobs/{job_id}/files/{name}"
+
+
+def download_target(name: str, dest: str | Path | None) -> Path:
+    """Where a result file `name` goes: `dest` itself, or `name` in the folder `dest` (default: the
+    working folder); a name that is not a plain file name is refused."""
+    if not name or Path(name).name != name or name in (".", ".."):
+        raise ServiceError(f"refusing the result file name {name!r}: not a plain file name")
+    target = Path(dest) if dest is not None else Path(name)
+    if target.is_dir():
+        target = target / name
+    if not target.parent.is_dir():
+        raise ConfigError("the output folder does not exist", path=target.parent)
+    return target
+
+
+def detail(response: httpx.Response) -> str:
+    """The server's one-line reason of an error answer ({"detail": ...}, else the body)."""
+    try:
+        text = response.json().get("detail")
+    except (ValueError, AttributeError):
+        text = None
+    if not isinstance(text, str):
+        text = response.text.strip()[:200] or response.reason_phrase
+    return " ".join(text.split())
+
+
+def parsed(call: Call, response: httpx.Response, base: str) -> Any:
+    """The answer to `call` read with its parser; an error status is a ServiceError with the server's
+    detail and the status."""
+    checked(response, base, f"{call.method} {API}{call.path}")
+    if response.status_code == 204 or not response.content:
+        return call.parse(None)
+    try:
+        return call.parse(response.json())
+    except (ValueError, KeyError, TypeError) as err:
+        raise ServiceError(f"the server's answer cannot be read: {err}", path=base,
+                           item=f"{call.method} {API}{call.path}") from None
+
+
+def checked(response: httpx.Response, base: str, what: str) -> httpx.Response:
+    """`response` unless its status is an error (400 and above): a ServiceError then."""
+    if response.is_error:
+        raise ServiceError(f"{detail(response)} (HTTP {response.status_code})",
+                           status=response.status_code, path=base, item=what)
+    return response
+
+
+def unreachable(base: str, err: Exception) -> ServiceError:
+    """A connection failure as one line naming the server."""
+    reason = str(err) or type(err).__name__
+    return ServiceError(f"cannot reach the server at {base} ({reason})")
+
+
+@contextmanager
+def reaching(base: str) -> Iterator[None]:
+    """Transport failures (refused, reset, timed out) inside the block as one-line ServiceErrors."""
+    try:
+        yield
+    except httpx.TransportError as err:
+        raise unreachable(base, err) from None

@@ -1,0 +1,124 @@
+"""The SDK and the client commands against a real server: frames streamed equal to the server's own
+.trj, a resumed stream, the results downloaded, and one-line errors."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import numpy as np
+import pytest
+
+from efabric.cli.main import run
+from efabric.client import AsyncClient, Client, bundle_scene
+from efabric.errors import ServiceError
+from efabric.io.trj import TrajectoryReader
+from tests.client.conftest import LiveServer, free_port
+
+
+def _assert_frames_match(frames, reader: TrajectoryReader) -> None:
+    for frame in frames:
+        assert frame.time == reader.time(frame.index)
+        assert np.abs(frame.positions - reader[frame.index]).max() <= frame.tolerance + 1e-7
+
+
+def test_the_skirt_streamed_through_the_sdk_equals_the_servers_trajectory(live_server: LiveServer,
+                                                                          skirt_scene, tmp_path):
+    with Client(live_server.url, live_server.token) as client:
+        job = client.submit(skirt_scene, label="skirt")
+        assert job.status == "queued" and job.label == "skirt"
+        first = []
+        with client.frames(job.id) as stream:
+            for frame in stream:
+                first.append(frame)
+                if len(first) == 6:
+                    break  # a viewer that goes away and comes back
+        resumed = client.frames(job.id, from_=6)
+        rest = list(resumed)
+        done = client.wait(job.id, poll=0.2, timeout=300)
+        files = client.download_all(job.id, tmp_path / "results")
+    assert done.status == "done" and done.error is None
+    assert sorted(p.name for p in files) == sorted(done.files) and "skirt.trj" in done.files
+    reader = TrajectoryReader(tmp_path / "results" / "skirt.trj")
+    assert len(reader) == done.frames == resumed.end["frames"] > 6 and resumed.end["status"] == "done"
+    assert [f.index for f in first + rest] == list(range(len(reader)))
+    assert all(f.job == done.number and f.positions.shape == (reader.topology.n_vertices, 3) for f in rest)
+    np.testing.assert_array_equal(stream.triangles, reader.topology.triangles)
+    _assert_frames_match(first + rest, reader)
+    assert json.loads((tmp_path / "results" / "summary.json").read_text()) == done.summary
+
+
+def test_the_async_client_streams_float32_frames_from_k(live_server: LiveServer, skirt_scene, tmp_path):
+    async def follow():
+        async with AsyncClient(live_server.url, live_server.token) as client:
+            job = await client.submit(bundle_scene(skirt_scene), label="async")
+            async with client.frames(job.id, from_=3, encoding="float32") as stream:
+                frames = [f async for f in stream]
+            done = await client.wait(job.id, poll=0.2, timeout=300)
+            trj = await client.download(job.id, "async.trj", tmp_path)
+            page = await client.jobs(0, 500)
+            return stream, frames, done, trj, page
+
+    stream, frames, done, trj, page = asyncio.run(follow())
+    reader = TrajectoryReader(trj)
+    assert stream.hello["from"] == 3 and [f.index for f in frames] == list(range(3, len(reader)))
+    assert all(np.array_equal(f.positions, reader[f.index]) for f in frames)
+    assert done.id in [j.id for j in page.jobs] and page.total >= 1
+
+
+def test_submit_watch_writes_the_results_and_watch_keeps_the_frames(live_server: LiveServer, skirt_scene,
+                                                                    tmp_path, capsys):
+    server = ["--server", live_server.url, "--token", live_server.token]
+    out = tmp_path / "out"
+    code = run(["submit", str(skirt_scene), *server, "--watch", "-o", str(out), "--json"])
+    report = json.loads(capsys.readouterr().out)
+    assert code == (3 if report["failed_checks"] else 0)
+    assert report == {**json.loads((out / "summary.json").read_text()), "files": report["files"]}
+    assert (out / "skirt.trj").is_file() and (out / "skirt.png").is_file()
+    assert run(["jobs", *server, "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    summary = {k: v for k, v in report.items() if k != "files"}
+    job = next(j for j in listed["jobs"] if j["summary"] == summary)
+    kept = tmp_path / "kept.trj"
+    assert run(["watch", job["id"], *server, "--from", "2", "-o", str(kept), "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    reference = TrajectoryReader(out / "skirt.trj")
+    received = TrajectoryReader(kept)
+    assert figures["frames_received"] == len(received) == len(reference) - 2
+    assert figures["frames_in_trajectory"] == len(reference)
+    assert figures["status"] == "done" and figures["first_frame"] == 2 and figures["dropped"] == 0
+    np.testing.assert_array_equal(received.topology.triangles, reference.topology.triangles)
+    for k in range(len(received)):
+        positions = reference[k + 2]
+        step = np.ptp(positions, axis=0).max() / 65535
+        assert received.time(k) == reference.time(k + 2)
+        assert np.abs(received[k] - positions).max() <= step + 1e-7
+
+
+def test_a_bad_token_and_another_owners_job_are_one_line_errors(live_server: LiveServer, skirt_scene, capsys):
+    with Client(live_server.url, "not-a-token") as client, pytest.raises(ServiceError) as err:
+        client.jobs()
+    assert err.value.status == 401 and "API token" in err.value.message()
+    with Client(live_server.url, live_server.token) as alice:
+        job = alice.submit(skirt_scene)
+        alice.cancel(job.id)
+    with Client(live_server.url, live_server.token_for("bob")) as bob:
+        with pytest.raises(ServiceError) as err:
+            bob.job(job.id)
+        assert err.value.status == 404
+        with pytest.raises(ServiceError, match="no job"):
+            list(bob.frames(job.id))
+    assert run(["jobs", "--server", live_server.url, "--token", "not-a-token"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("efabric: ") and "(HTTP 401)" in lines[0]
+
+
+def test_an_unreachable_server_is_one_line_naming_it(skirt_scene, capsys):
+    url = f"http://127.0.0.1:{free_port()}"
+    with Client(url, "t") as client, pytest.raises(ServiceError, match=f"cannot reach the server at {url}"):
+        client.job("x")
+    with pytest.raises(ServiceError, match=f"cannot reach the server at {url}"):
+        Client(url, "t").frames("x").open()
+    assert run(["submit", str(skirt_scene), "--server", url, "--token", "t", "--watch"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [f"efabric: cannot reach the server at {url} ({lines[0].split('(', 1)[1]}"]
