@@ -21,7 +21,7 @@ from pydantic import TypeAdapter, ValidationError
 from efabric import __version__
 from efabric.errors import EfabricError
 from efabric.server.bundle import Refused, receive, unpack
-from efabric.server.frames import stream_frames, trajectory_candidates
+from efabric.server.frames import Feeds, stream_frames, trajectory_candidates
 from efabric.server.limits import BodyLimit, RateLimiter
 from efabric.server.scenes import Variant, check_job_scene, write_variant
 from efabric.server.scheduler import Scheduler
@@ -62,6 +62,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     config.jobs_folder.mkdir(parents=True, exist_ok=True)
     store = Store(config.database_url)
     limiter = RateLimiter(config.rate, config.burst)
+    feeds = Feeds()
     scheduler: Scheduler | None = None
 
     @asynccontextmanager
@@ -286,10 +287,10 @@ def create_app(config: ServerConfig) -> FastAPI:
             await websocket.send_json({"type": "error", "detail": err.detail})
             await websocket.close(code=4000 + err.status_code, reason=str(err.detail)[:120])
             return
-        label = run_label(row.label)
-        await stream_frames(websocket, lambda: store.job_by_number(row.number), describe,
-                            trajectory_candidates(out_folder(row), label), start, encoding,
-                            config.max_behind if max_behind is None else max_behind)
+        candidates = trajectory_candidates(out_folder(row), run_label(row.label))
+        async with feeds.watch(row.number, lambda: store.job_by_number(row.number), candidates) as feed:
+            await stream_frames(websocket, feed, describe, start, encoding,
+                                config.max_behind if max_behind is None else max_behind)
         await websocket.close()
 
     return app
