@@ -59,3 +59,10 @@ def skirt_scene(tmp_path: Path) -> Path:
     path = tmp_path / "skirt.toml"
     path.write_text(SKIRT)
     return path
+
+
+@pytest.fixture(autouse=True)
+def _no_service_environment(monkeypatch):
+    """The commands' EFABRIC_SERVER and EFABRIC_TOKEN of whoever runs the tests do not count."""
+    monkeypatch.delenv("EFABRIC_SERVER", raising=False)
+    monkeypatch.delenv("EFABRIC_TOKEN", raising=False)

@@ -12,10 +12,12 @@ from efabric.cli.output import JSON_OPT, check_output_file, emit, progress, tabl
 from efabric.cli.simulate import ALLOW_CROSSINGS, _report, _simulating
 
 SERVER = typer.Option(None, "--server", envvar="EFABRIC_SERVER", show_default=False,
-                      help="The service's URL, http://HOST:PORT (also EFABRIC_SERVER; default: the scene's "
-                           "\\[server] address, else 127.0.0.1:8765).")
+                      help="The service's URL, http://HOST:PORT (default: the scene's \\[server] address, "
+                           "else 127.0.0.1:8765).")
 TOKEN = typer.Option(None, "--token", envvar="EFABRIC_TOKEN", show_default=False,
-                     help="API token from `efabric token create` (also EFABRIC_TOKEN).")
+                     help="API token from `efabric token create`.")
+
+
 class Encoding(StrEnum):
     uint16 = "uint16"
     float32 = "float32"
@@ -76,6 +78,8 @@ def watch(
     job_id: str = typer.Argument(..., help="The job's id (from `efabric submit` or `efabric jobs`)."),
     server: str | None = SERVER,
     token: str | None = TOKEN,
+    read: str | None = typer.Option(None, "--read", help="Watch with a read link's token (from the job's "
+                                    "owner) instead of an API token."),
     start: int = typer.Option(0, "--from", min=0, help="The first frame to receive."),
     encoding: Encoding = typer.Option(Encoding.uint16, "--encoding", help="uint16 (quantised on each "
                                       "frame's box) or float32 (the server's float32 positions)."),
@@ -96,7 +100,7 @@ def watch(
     wall0 = time.perf_counter()
     times: list[float] = []
     indices: list[int] = []
-    with Client(server or _default_server(), token) as client, progress(f"job {job_id}") as tick, \
+    with Client(server or _default_server(), token, read=read) as client, progress(f"job {job_id}") as tick, \
             client.frames(job_id, start, encoding.value) as stream:
         with atomic_path(out) if out else nullcontext() as tmp:
             writer = TrajectoryWriter(tmp, stream.topology) if out and stream.hello else None

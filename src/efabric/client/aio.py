@@ -21,14 +21,13 @@ from efabric.io.frame_stream import StreamFrame
 
 
 class AsyncClient(Endpoints):
-    """The efabric service at `url` with an API token, for asyncio; every call is awaited (`async
-    with AsyncClient(...) as c: job = await c.submit(...)`)."""
+    """Client for asyncio: every call is awaited (`async with AsyncClient(url, token) as c: job =
+    await c.submit(...)`)."""
 
-    def __init__(self, url: str, token: str | None = None, *, timeout: float = 60.0):
+    def __init__(self, url: str, token: str | None = None, *, read: str | None = None, timeout: float = 60.0):
         self.url = api.server_url(url)
-        self.token = token
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self._http = httpx.AsyncClient(base_url=self.url + api.API, headers=headers, timeout=timeout)
+        self.access = api.Access(token, read)
+        self._http = httpx.AsyncClient(**self.access.http(self.url, timeout))
 
     async def _send(self, call: api.Call):
         with api.reaching(self.url):
@@ -67,7 +66,7 @@ class AsyncClient(Endpoints):
     def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16") -> AsyncFrameStream:
         """The job's frames from index `from_` as they are made (`async with` / `async for` over
         StreamFrame); iteration ends with the server's end message."""
-        url = api.frames_url(self.url, job_id, self.token, from_, check_encoding(encoding))
+        url = self.access.frames_url(self.url, job_id, from_, check_encoding(encoding))
         return AsyncFrameStream(job_id, url, self.url)
 
     async def close(self) -> None:

@@ -26,10 +26,25 @@ def server_url(url: str) -> str:
     return url if "://" in url else f"http://{url}"
 
 
-def frames_url(base: str, job_id: str, token: str | None, from_: int, encoding: str) -> str:
-    """The WebSocket URL of a job's live frames (ws:// for http://, wss:// for https://)."""
-    query = {"from": from_, "encoding": encoding} | ({"token": token} if token else {})
-    return f"ws{base.removeprefix('http')}{API}/jobs/{job_id}/frames?{urlencode(query)}"
+@dataclass(frozen=True)
+class Access:
+    """Who the client is: an owner's API token (a Bearer header; `token=` on WebSockets), or the token
+    of one job's read link (`read=` on every request: that job's state, files and frames only)."""
+
+    token: str | None = None
+    read: str | None = None
+
+    def http(self, base: str, timeout: float) -> dict:
+        """The options of the client's httpx.Client or httpx.AsyncClient."""
+        return {"base_url": base + API, "timeout": timeout,
+                "headers": {"Authorization": f"Bearer {self.token}"} if self.token else {},
+                "params": {"read": self.read} if self.read else {}}
+
+    def frames_url(self, base: str, job_id: str, from_: int, encoding: str) -> str:
+        """The WebSocket URL of a job's live frames (ws:// for http://, wss:// for https://)."""
+        query = {"from": from_, "encoding": encoding}
+        query |= {"token": self.token} if self.token else {"read": self.read} if self.read else {}
+        return f"ws{base.removeprefix('http')}{API}/jobs/{job_id}/frames?{urlencode(query)}"
 
 
 @dataclass(frozen=True)

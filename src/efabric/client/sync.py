@@ -21,13 +21,13 @@ from efabric.io.frame_stream import StreamFrame
 
 
 class Client(Endpoints):
-    """The efabric service at `url` (http://host:port) with an API token; a context manager."""
+    """The efabric service at `url` (http://host:port) as the owner of an API `token`, or as the
+    holder of one job's read link (`read`: ReadLink.token); a context manager."""
 
-    def __init__(self, url: str, token: str | None = None, *, timeout: float = 60.0):
+    def __init__(self, url: str, token: str | None = None, *, read: str | None = None, timeout: float = 60.0):
         self.url = api.server_url(url)
-        self.token = token
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self._http = httpx.Client(base_url=self.url + api.API, headers=headers, timeout=timeout)
+        self.access = api.Access(token, read)
+        self._http = httpx.Client(**self.access.http(self.url, timeout))
 
     def _send(self, call: api.Call):
         with api.reaching(self.url):
@@ -66,7 +66,7 @@ class Client(Endpoints):
     def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16") -> FrameStream:
         """The job's frames from index `from_` as they are made (a context manager and an iterator of
         StreamFrame); iteration ends with the server's end message."""
-        url = api.frames_url(self.url, job_id, self.token, from_, check_encoding(encoding))
+        url = self.access.frames_url(self.url, job_id, from_, check_encoding(encoding))
         return FrameStream(job_id, url, self.url)
 
     def close(self) -> None:
