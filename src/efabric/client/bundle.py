@@ -25,6 +25,16 @@ BODY_PRESETS = ("default", "female", "male")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
+def _files_below(folder: Path) -> list[tuple[str, Path]]:
+    """Every file below `folder` (links to files followed, links to folders not), by relative path."""
+    found = []
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        found += [(Path(root, f).relative_to(folder).as_posix(), Path(root, f)) for f in sorted(files)
+                  if Path(root, f).is_file()]
+    return found
+
+
 class _Packer:
     """The archive's entries, each source file or folder packed once under its own name."""
 
@@ -34,33 +44,17 @@ class _Packer:
         self.entries: dict[str, bytes] = {}
         self.packed: dict[Path, str] = {}
 
-    def _name(self, source: Path) -> str:
-        return f"{FILES}/{len(self.packed)}_{source.name}"
-
-    def file(self, reference: str, key: str) -> str:
-        """The archive path of the file `reference` (from the scene's folder), packed on first use."""
+    def pack(self, reference: str, key: str, folder: bool = False) -> str:
+        """The archive path of the file (or folder, with every file below it) `reference`, from the
+        scene's folder, packed on first use."""
         source = (self.base / reference).resolve()
-        if not source.is_file():
-            raise ConfigError(f"no such file {reference!r} ({source})", path=self.scene_file, item=key)
+        if not (source.is_dir() if folder else source.is_file()):
+            kind = "folder" if folder else "file"
+            raise ConfigError(f"no such {kind} {reference!r} ({source})", path=self.scene_file, item=key)
         if source not in self.packed:
-            name = self._name(source)
-            self.entries[name] = source.read_bytes()
-            self.packed[source] = name
-        return self.packed[source]
-
-    def folder(self, reference: str, key: str) -> str:
-        """The archive path of the folder `reference`, packed with every file below it."""
-        source = (self.base / reference).resolve()
-        if not source.is_dir():
-            raise ConfigError(f"no such folder {reference!r} ({source})", path=self.scene_file, item=key)
-        if source not in self.packed:
-            name = self._name(source)
-            for root, dirs, files in os.walk(source):
-                dirs.sort()
-                for f in sorted(files):
-                    path = Path(root, f)
-                    if path.is_file():
-                        self.entries[f"{name}/{path.relative_to(source).as_posix()}"] = path.read_bytes()
+            name = f"{FILES}/{len(self.packed)}_{source.name}"
+            for inner, path in _files_below(source) if folder else [("", source)]:
+                self.entries[f"{name}/{inner}" if inner else name] = path.read_bytes()
             self.packed[source] = name
         return self.packed[source]
 
@@ -85,21 +79,21 @@ def bundle_scene(scene_file: str | Path) -> bytes:
     packer = _Packer(scene_file)
     garment = scene.garment
     if garment.project is not None:
-        raw["garment"]["project"] = packer.folder(garment.project, "garment.project")
+        raw["garment"]["project"] = packer.pack(garment.project, "garment.project", folder=True)
     if isinstance(garment.pattern, str):
-        raw["garment"]["pattern"] = packer.file(garment.pattern, "garment.pattern")
+        raw["garment"]["pattern"] = packer.pack(garment.pattern, "garment.pattern")
     elif garment.pattern is not None:
-        raw["garment"]["pattern"] = [packer.file(p, f"garment.pattern.{k}")
+        raw["garment"]["pattern"] = [packer.pack(p, f"garment.pattern.{k}")
                                      for k, p in enumerate(garment.pattern)]
     if garment.seams is not None:
-        raw["garment"]["seams"] = packer.file(garment.seams, "garment.seams")
+        raw["garment"]["seams"] = packer.pack(garment.seams, "garment.seams")
     if scene.avatar.source not in BODY_PRESETS:
-        raw["avatar"]["source"] = packer.file(scene.avatar.source, "avatar.source")
+        raw["avatar"]["source"] = packer.pack(scene.avatar.source, "avatar.source")
     materials = scene.materials
     if material_file(materials.default, packer.base) is not None:
-        raw.setdefault("materials", {})["default"] = packer.file(materials.default, "materials.default")
+        raw.setdefault("materials", {})["default"] = packer.pack(materials.default, "materials.default")
     for piece, spec in materials.pieces.items():
         if material_file(spec, packer.base) is not None:
-            raw["materials"]["pieces"][piece] = packer.file(spec, f"materials.pieces.{piece}")
+            raw["materials"]["pieces"][piece] = packer.pack(spec, f"materials.pieces.{piece}")
     packer.entries = {SCENE_NAME: tomli_w.dumps(raw).encode("utf-8"), **packer.entries}
     return packer.archive()
