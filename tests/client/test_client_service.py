@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -157,3 +159,28 @@ def test_a_result_name_that_is_not_a_plain_file_name_is_refused(live_server: Liv
             with pytest.raises(ServiceError, match="not a plain file name"):
                 client.download("x", name, tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_submit_prints_the_job_and_a_watched_job_cancelled_is_one_line_exit_2(live_server: LiveServer,
+                                                                              skirt_scene, tmp_path, capsys):
+    server = ["--server", live_server.url, "--token", live_server.token]
+    long = tmp_path / "long.toml"
+    long.write_text(skirt_scene.read_text().replace("duration = 0.5", "duration = 30"))
+    assert run(["submit", str(long), *server, "--json"]) == 0
+    busy = json.loads(capsys.readouterr().out)
+    assert busy["status"] == "queued" and busy["label"] == "long" and busy["id"]
+    out = tmp_path / "out"
+    code = []
+    watching = threading.Thread(target=lambda: code.append(
+        run(["submit", str(skirt_scene), *server, "--label", "cancel-me", "--watch", "-o", str(out)])))
+    watching.start()
+    with Client(live_server.url, live_server.token) as client:
+        deadline = time.monotonic() + 60
+        while not (mine := [j for j in client.jobs(0, 500).jobs if j.label == "cancel-me"]):
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        client.cancel(mine[0].id)  # queued behind the long job: its stream ends without a frame
+        watching.join(120)
+        client.cancel(busy["id"])
+    assert code == [2] and not out.exists()
+    assert capsys.readouterr().err.splitlines() == [f"efabric: {skirt_scene}: job {mine[0].id} cancelled"]

@@ -102,7 +102,8 @@ class AsyncFrameStream(FrameFeed):
                 self._ws = await connect(self._connect_url, **OPTIONS)
             except (OSError, InvalidHandshake, TimeoutError) as err:
                 raise handshake_error(err, self._base, self._connect_url) from None
-            self.greeted(await self._recv(self._ws))
+            while not self.greeted(await self._recv(self._ws)):
+                pass
         return self
 
     async def __aiter__(self) -> AsyncIterator[StreamFrame]:

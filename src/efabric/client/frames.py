@@ -63,10 +63,11 @@ class FrameFeed:
             raise ServiceError(str(data.get("detail", data)), path=self.url)
         return None
 
-    def greeted(self, message: str | bytes) -> None:
-        """Take the stream's first message: its hello, or the end of a job deleted before any frame."""
-        if self.take(message) is not None or (self.hello is None and self.end is None):
-            raise ServiceError("the frame stream did not begin with its hello message", path=self.url)
+    def greeted(self, message: str | bytes) -> bool:
+        """Take a message before the first frame; True once it was the hello, or the end of a job that
+        stopped before writing a frame (then a status message and the end come without a hello)."""
+        self.take(message)
+        return self.hello is not None or self.end is not None
 
     @property
     def triangles(self) -> np.ndarray | None:

@@ -103,7 +103,8 @@ class FrameStream(FrameFeed):
                 self._ws = self._connection.enter_context(connect(self._connect_url, **OPTIONS))
             except (OSError, InvalidHandshake, TimeoutError) as err:
                 raise handshake_error(err, self._base, self._connect_url) from None
-            self.greeted(self._recv(self._ws))
+            while not self.greeted(self._recv(self._ws)):
+                pass
         return self
 
     def __iter__(self) -> Iterator[StreamFrame]:
