@@ -26,7 +26,7 @@ from efabric.server.limits import BodyLimit, RateLimiter
 from efabric.server.scenes import Variant, check_job_scene, write_variant
 from efabric.server.scheduler import Scheduler
 from efabric.server.settings import MB, ServerConfig
-from efabric.server.store import ACTIVE, CANCELLED, DONE, QUEUED, JobRow, Store, now
+from efabric.server.store import ACTIVE, CANCELLED, DONE, INTERRUPTED, QUEUED, JobRow, Store, now
 from efabric.server.worker import job_paths, run_label
 
 PREFIX = "/api/v1"
@@ -62,7 +62,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     config.jobs_folder.mkdir(parents=True, exist_ok=True)
     store = Store(config.database_url)
     limiter = RateLimiter(config.rate, config.burst)
-    feeds = Feeds()
+    feeds = Feeds(ACTIVE + ((INTERRUPTED,) if config.rerun and config.run_jobs else ()))
     scheduler: Scheduler | None = None
 
     @asynccontextmanager

@@ -70,8 +70,9 @@ class JobFeed:
     looked at once for everyone (every POLL_S, STATUS_EVERY_S) by one task, and each frame is
     encoded once per encoding; viewers wait for news instead of polling."""
 
-    def __init__(self, job: Callable[[], JobRow | None], candidates: list[Path]):
-        self.job, self.source = job, FrameFile(candidates)
+    def __init__(self, job: Callable[[], JobRow | None], candidates: list[Path],
+                 active: tuple[str, ...] = ACTIVE):
+        self.job, self.source, self.active = job, FrameFile(candidates), active
         self.row = job()
         self.available = self.source.refresh()
         self.final = False  # the job has ended and its last frames are counted
@@ -102,7 +103,7 @@ class JobFeed:
             available = self.source.refresh()  # after the status: a finished job's file is whole
             news = news or available != self.available
             self.available = available
-            self.final = self.row is None or self.row.status not in ACTIVE
+            self.final = self.row is None or self.row.status not in self.active
             if news or self.final:
                 self._news.set()
                 self._news = asyncio.Event()
@@ -125,14 +126,15 @@ class JobFeed:
 class Feeds:
     """The feeds of the jobs being watched, made by the first viewer and dropped with the last."""
 
-    def __init__(self):
+    def __init__(self, active: tuple[str, ...] = ACTIVE):
         self._feeds: dict[int, JobFeed] = {}
+        self.active = active  # the statuses of a job whose stream goes on
 
     @asynccontextmanager
     async def watch(self, number: int, job: Callable[[], JobRow | None], candidates: list[Path]):
         feed = self._feeds.get(number)
         if feed is None or feed.final:
-            feed = self._feeds[number] = JobFeed(job, candidates)
+            feed = self._feeds[number] = JobFeed(job, candidates, self.active)
             feed.start()
         feed.viewers += 1
         try:
