@@ -48,6 +48,28 @@ def test_an_example_scene_unpacks_to_a_scene_that_loads_with_identical_files(sce
         load_scene(scene_file).model_dump() | {"garment": None, "avatar": None}
 
 
+@pytest.fixture(scope="module")
+def checking_server(tmp_path_factory):
+    """The server's API without workers: bundles are unpacked, their scenes checked and queued."""
+    from fastapi.testclient import TestClient
+
+    from efabric.server.app import create_app
+    from efabric.server.settings import ServerConfig
+
+    config = ServerConfig(data=tmp_path_factory.mktemp("server") / "data", run_jobs=False)
+    with TestClient(create_app(config)) as client:
+        client.headers["Authorization"] = f"Bearer {client.app.state.store.create_token('alice')}"
+        yield client
+
+
+@pytest.mark.parametrize("scene_file", SCENES, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_the_server_accepts_the_bundle_of_an_example_scene(scene_file, real_data, checking_server):
+    response = checking_server.post("/api/v1/jobs", files={"bundle": ("b.zip", bundle_scene(scene_file))},
+                                    data={"label": scene_file.parent.name})
+    assert response.status_code == 201, response.text
+    assert response.json()["status"] == "queued"
+
+
 def test_the_same_scene_bundles_to_the_same_bytes_and_a_shared_file_travels_once(tmp_path):
     dxf, seams = bundled_garment_files("skirt")
     (tmp_path / "fabric.toml").write_text(tomli_w.dumps({"name": "mine", "areal_density": 0.3,
