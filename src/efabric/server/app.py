@@ -99,7 +99,9 @@ def create_app(config: ServerConfig) -> FastAPI:
         return JSONResponse({"detail": _one_line(err)}, status_code=422)
 
     def identify(authorization: str | None, token: str | None, read: str | None) -> Caller:
-        """The caller of a bearer token, a `token` or a `read` parameter; 401 or 429 otherwise."""
+        """The caller of a bearer token, a `token` or a `read` parameter; 401 or 429 otherwise.
+        Called on the event loop: the lookups are single-row reads (the status routes are async too,
+        so that 200 status requests a second do not queue for the thread pool)."""
         secret = token
         if authorization:
             scheme, _, secret = authorization.partition(" ")
@@ -119,10 +121,11 @@ def create_app(config: ServerConfig) -> FastAPI:
                                      "for this token")
         return caller
 
-    def caller(request: Request, read: str | None = Query(None, description="a job's read token")) -> Caller:
+    async def caller(request: Request, read: str | None = Query(None, description="a job's read token")
+                     ) -> Caller:
         return identify(request.headers.get("authorization"), None, read)
 
-    def owner(who: Caller = Depends(caller)) -> str:
+    async def owner(who: Caller = Depends(caller)) -> str:
         if who.owner is None:
             raise HTTPException(401, "a read link only reads its job: this needs the owner's API token")
         return who.owner
@@ -170,7 +173,7 @@ def create_app(config: ServerConfig) -> FastAPI:
             store.delete_job(row.number)
 
     @app.get(f"{PREFIX}/health")
-    def health() -> dict:
+    async def health() -> dict:
         """The server is up (no token needed)."""
         return {"status": "ok", "version": __version__}
 
@@ -227,14 +230,14 @@ def create_app(config: ServerConfig) -> FastAPI:
         return {"jobs": [describe(store.job_by_number(r.number)) for r in rows]}
 
     @app.get(f"{PREFIX}/jobs")
-    def list_jobs(offset: int = Query(0, ge=0), limit: int = Query(50, ge=1, le=500),
+    async def list_jobs(offset: int = Query(0, ge=0), limit: int = Query(50, ge=1, le=500),
                   who: str = Depends(owner)) -> dict:
         """The caller's jobs, newest first."""
         rows, total = store.jobs(who, offset, limit)
         return {"jobs": [describe(r) for r in rows], "total": total}
 
     @app.get(f"{PREFIX}/jobs/{{job_id}}")
-    def get_job(job_id: str, who: Caller = Depends(caller)) -> dict:
+    async def get_job(job_id: str, who: Caller = Depends(caller)) -> dict:
         """A job's status, progress and, when done, its files and summary."""
         return describe(visible(who, job_id))
 
