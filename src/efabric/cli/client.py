@@ -83,8 +83,9 @@ def watch(
     start: int = typer.Option(0, "--from", min=0, help="The first frame to receive."),
     encoding: Encoding = typer.Option(Encoding.uint16, "--encoding", help="uint16 (quantised on each "
                                       "frame's box) or float32 (the server's float32 positions)."),
-    out: Path | None = typer.Option(None, "-o", "--out", help="Write the frames received to this .trj "
-                                    "(topology from the stream: one piece, no uv)."),
+    out: Path | None = typer.Option(None, "-o", "--out", help="Write the frames to this .trj (topology "
+                                    "from the stream: one piece, no uv); every frame, never skipped for a "
+                                    "slow reader."),
     as_json: bool = JSON_OPT,
 ) -> None:
     """Stream a job's live frames until it ends; print what arrived (frames, times, frames dropped
@@ -101,7 +102,7 @@ def watch(
     times: list[float] = []
     indices: list[int] = []
     with Client(server or _default_server(), token, read=read) as client, progress(f"job {job_id}") as tick, \
-            client.frames(job_id, start, encoding.value) as stream:
+            client.frames(job_id, start, encoding.value, 0 if out else None) as stream:
         with atomic_path(out) if out else nullcontext() as tmp:
             writer = TrajectoryWriter(tmp, stream.topology) if out and stream.hello else None
             for frame in stream:

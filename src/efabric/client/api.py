@@ -16,6 +16,7 @@ import httpx
 from efabric.client.bundle import bundle_scene
 from efabric.client.jobs import Job, JobPage, ReadLink
 from efabric.errors import ConfigError, ServiceError
+from efabric.io.frame_stream import ENCODINGS
 
 API = "/api/v1"
 
@@ -24,6 +25,12 @@ def server_url(url: str) -> str:
     """The server's base URL: `http://` added to a bare host:port, no trailing slash."""
     url = url.strip().rstrip("/")
     return url if "://" in url else f"http://{url}"
+
+
+def check_encoding(encoding: str) -> str:
+    if encoding not in ENCODINGS:
+        raise ValueError(f"unknown frame encoding {encoding!r}: use {', '.join(ENCODINGS)}")
+    return encoding
 
 
 @dataclass(frozen=True)
@@ -40,9 +47,10 @@ class Access:
                 "headers": {"Authorization": f"Bearer {self.token}"} if self.token else {},
                 "params": {"read": self.read} if self.read else {}}
 
-    def frames_url(self, base: str, job_id: str, from_: int, encoding: str) -> str:
+    def frames_url(self, base: str, job_id: str, from_: int, encoding: str, max_behind: int | None) -> str:
         """The WebSocket URL of a job's live frames (ws:// for http://, wss:// for https://)."""
-        query = {"from": from_, "encoding": encoding}
+        query = {"from": from_, "encoding": check_encoding(encoding)}
+        query |= {} if max_behind is None else {"max_behind": max_behind}
         query |= {"token": self.token} if self.token else {"read": self.read} if self.read else {}
         return f"ws{base.removeprefix('http')}{API}/jobs/{job_id}/frames?{urlencode(query)}"
 

@@ -12,16 +12,10 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidSta
 from efabric.client.api import unreachable
 from efabric.errors import ServiceError
 from efabric.io.animation import Topology
-from efabric.io.frame_stream import ENCODINGS, StreamFrame, decode_frame
+from efabric.io.frame_stream import StreamFrame, decode_frame
 
 MAX_MESSAGE = 1 << 28  # a float32 frame of 22 million vertices
 OPTIONS = {"max_size": MAX_MESSAGE, "open_timeout": 30}
-
-
-def check_encoding(encoding: str) -> str:
-    if encoding not in ENCODINGS:
-        raise ValueError(f"unknown frame encoding {encoding!r}: use {', '.join(ENCODINGS)}")
-    return encoding
 
 
 class FrameFeed:

@@ -13,7 +13,7 @@ from websockets.sync.client import ClientConnection, connect
 
 from efabric.client import api
 from efabric.client.endpoints import Endpoints
-from efabric.client.frames import OPTIONS, FrameFeed, check_encoding, handshake_error
+from efabric.client.frames import OPTIONS, FrameFeed, handshake_error
 from efabric.client.jobs import Job
 from efabric.errors import ServiceError
 from efabric.files import atomic_file
@@ -63,10 +63,12 @@ class Client(Endpoints):
         folder.mkdir(parents=True, exist_ok=True)
         return [self.download(job_id, name, folder) for name in self.job(job_id).files]
 
-    def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16") -> FrameStream:
+    def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16",
+               max_behind: int | None = None) -> FrameStream:
         """The job's frames from index `from_` as they are made (a context manager and an iterator of
-        StreamFrame); iteration ends with the server's end message."""
-        url = self.access.frames_url(self.url, job_id, from_, check_encoding(encoding))
+        StreamFrame); iteration ends with the server's end message. A viewer lagging more than
+        `max_behind` frames (default: the server's) skips to the newest; 0: every frame."""
+        url = self.access.frames_url(self.url, job_id, from_, encoding, max_behind)
         return FrameStream(job_id, url, self.url)
 
     def close(self) -> None:
