@@ -20,9 +20,62 @@ from efabric.files import atomic_file
 from efabric.io.frame_stream import StreamFrame
 
 
+class AsyncFrameStream(FrameFeed):
+    """A job's live frames, with what the stream has told so far (FrameFeed); connects on entering
+    or on the first iteration."""
+
+    def __init__(self, job_id: str, url: str, base: str):
+        super().__init__(job_id, url, base)
+        self._ws: ClientConnection | None = None
+
+    async def _recv(self, ws: ClientConnection) -> str | bytes:
+        try:
+            return await ws.recv()
+        except ConnectionClosed as err:
+            raise self.closed(err) from None
+
+    async def open(self) -> AsyncFrameStream:
+        """Connect and read the hello message."""
+        if self._ws is None:
+            try:
+                self._ws = await connect(self._connect_url, **OPTIONS)
+            except (OSError, InvalidHandshake, TimeoutError) as err:
+                raise handshake_error(err, self._base, self._connect_url) from None
+            try:
+                while not self.greeted(await self._recv(self._ws)):
+                    pass
+            except BaseException:
+                await self.close()
+                raise
+        return self
+
+    async def __aiter__(self) -> AsyncIterator[StreamFrame]:
+        ws = (await self.open())._ws
+        try:
+            while self.end is None:
+                frame = self.take(await self._recv(ws))
+                if frame is not None:
+                    yield frame
+        finally:
+            await self.close()
+
+    async def close(self) -> None:
+        if self._ws is not None:
+            await self._ws.close()
+            self._ws = None
+
+    async def __aenter__(self) -> AsyncFrameStream:
+        return await self.open()
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+
 class AsyncClient(Endpoints):
     """Client for asyncio: every call is awaited (`async with AsyncClient(url, token) as c: job =
     await c.submit(...)`)."""
+
+    frame_stream = AsyncFrameStream
 
     def __init__(self, url: str, token: str | None = None, *, read: str | None = None, timeout: float = 60.0):
         self.url = api.server_url(url)
@@ -63,68 +116,11 @@ class AsyncClient(Endpoints):
         folder.mkdir(parents=True, exist_ok=True)
         return [await self.download(job_id, name, folder) for name in (await self.job(job_id)).files]
 
-    def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16",
-               max_behind: int | None = None) -> AsyncFrameStream:
-        """The job's frames from index `from_` as they are made (`async with` / `async for` over
-        StreamFrame); iteration ends with the server's end message. A viewer lagging more than
-        `max_behind` frames (default: the server's) skips to the newest; 0: every frame."""
-        url = self.access.frames_url(self.url, job_id, from_, encoding, max_behind)
-        return AsyncFrameStream(job_id, url, self.url)
-
     async def close(self) -> None:
         await self._http.aclose()
 
     async def __aenter__(self) -> AsyncClient:
         return self
-
-    async def __aexit__(self, *exc: object) -> None:
-        await self.close()
-
-
-class AsyncFrameStream(FrameFeed):
-    """A job's live frames, with what the stream has told so far (FrameFeed); connects on entering
-    or on the first iteration."""
-
-    def __init__(self, job_id: str, url: str, base: str):
-        super().__init__(job_id, url.split("?")[0])
-        self._connect_url = url
-        self._base = base
-        self._ws: ClientConnection | None = None
-
-    async def _recv(self, ws: ClientConnection) -> str | bytes:
-        try:
-            return await ws.recv()
-        except ConnectionClosed as err:
-            raise self.closed(err) from None
-
-    async def open(self) -> AsyncFrameStream:
-        """Connect and read the hello message."""
-        if self._ws is None:
-            try:
-                self._ws = await connect(self._connect_url, **OPTIONS)
-            except (OSError, InvalidHandshake, TimeoutError) as err:
-                raise handshake_error(err, self._base, self._connect_url) from None
-            while not self.greeted(await self._recv(self._ws)):
-                pass
-        return self
-
-    async def __aiter__(self) -> AsyncIterator[StreamFrame]:
-        ws = (await self.open())._ws
-        try:
-            while self.end is None:
-                frame = self.take(await self._recv(ws))
-                if frame is not None:
-                    yield frame
-        finally:
-            await self.close()
-
-    async def close(self) -> None:
-        if self._ws is not None:
-            await self._ws.close()
-            self._ws = None
-
-    async def __aenter__(self) -> AsyncFrameStream:
-        return await self.open()
 
     async def __aexit__(self, *exc: object) -> None:
         await self.close()

@@ -9,7 +9,12 @@ from efabric.client import api
 
 
 class Endpoints:
-    """submit, batch, job, jobs, cancel, delete and link over the client's `_send(call)`."""
+    """submit, batch, job, jobs, cancel, delete and link over the client's `_send(call)`, and the
+    live frames as the client's `frame_stream` class."""
+
+    url: str
+    access: api.Access
+    frame_stream: type
 
     def _send(self, call: api.Call):
         raise NotImplementedError
@@ -41,3 +46,11 @@ class Endpoints:
     def link(self, job_id: str):
         """A read link to the job's results -> ReadLink."""
         return self._send(api.link(job_id))
+
+    def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16", max_behind: int | None = None):
+        """The job's frames from index `from_` as they are made: a context manager and an iterator of
+        StreamFrame (`async with` / `async for` with AsyncClient) ending with the server's end
+        message. A viewer lagging more than `max_behind` frames (default: the server's) skips to
+        the newest; 0: every frame."""
+        url = self.access.frames_url(self.url, job_id, from_, encoding, max_behind)
+        return self.frame_stream(job_id, url, self.url)

@@ -22,10 +22,12 @@ class FrameFeed:
     """What the stream has said so far: the hello (vertices, triangles, first frame), the latest
     status (a job object with the frames dropped for this viewer), the end, and the frames received."""
 
-    def __init__(self, job_id: str, url: str):
-        """`url`: the stream's address without its query (which holds the token), for messages."""
+    def __init__(self, job_id: str, connect_url: str, base: str):
+        """`connect_url`: the stream's address with its query; `base`: the server's URL."""
         self.job_id = job_id
-        self.url = url
+        self.url = connect_url.split("?")[0]  # for messages: the query holds the token
+        self._connect_url = connect_url
+        self._base = base
         self.hello: dict | None = None
         self.status: dict | None = None
         self.end: dict | None = None
@@ -85,8 +87,8 @@ class FrameFeed:
 
     @property
     def dropped(self) -> int:
-        """Frames the server dropped for this viewer (it reads too slowly), as last reported."""
-        return int((self.status or {}).get("dropped", 0))
+        """Frames the server skipped for this viewer (it read too slowly), as last reported."""
+        return int((self.end or self.status or {}).get("dropped", 0))
 
     def closed(self, err: ConnectionClosed) -> ServiceError:
         """The stream closed before its end message: the reason, and where to resume."""

@@ -20,9 +20,62 @@ from efabric.files import atomic_file
 from efabric.io.frame_stream import StreamFrame
 
 
+class FrameStream(FrameFeed):
+    """A job's live frames, with what the stream has told so far (FrameFeed: hello, triangles,
+    status, end, dropped); connects on entering or on the first iteration."""
+
+    def __init__(self, job_id: str, url: str, base: str):
+        super().__init__(job_id, url, base)
+        self._ws: ClientConnection | None = None
+        self._connection = ExitStack()  # websockets >= 17.1 wants its sync connection as a context
+
+    def _recv(self, ws: ClientConnection) -> str | bytes:
+        try:
+            return ws.recv()
+        except ConnectionClosed as err:
+            raise self.closed(err) from None
+
+    def open(self) -> FrameStream:
+        """Connect and read the hello message."""
+        if self._ws is None:
+            try:
+                self._ws = self._connection.enter_context(connect(self._connect_url, **OPTIONS))
+            except (OSError, InvalidHandshake, TimeoutError) as err:
+                raise handshake_error(err, self._base, self._connect_url) from None
+            try:
+                while not self.greeted(self._recv(self._ws)):
+                    pass
+            except BaseException:
+                self.close()
+                raise
+        return self
+
+    def __iter__(self) -> Iterator[StreamFrame]:
+        ws = self.open()._ws
+        try:
+            while self.end is None:
+                frame = self.take(self._recv(ws))
+                if frame is not None:
+                    yield frame
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._ws = None
+        self._connection.close()
+
+    def __enter__(self) -> FrameStream:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 class Client(Endpoints):
     """The efabric service at `url` (http://host:port) as the owner of an API `token`, or as the
     holder of one job's read link (`read`: ReadLink.token); a context manager."""
+
+    frame_stream = FrameStream
 
     def __init__(self, url: str, token: str | None = None, *, read: str | None = None, timeout: float = 60.0):
         self.url = api.server_url(url)
@@ -63,68 +116,11 @@ class Client(Endpoints):
         folder.mkdir(parents=True, exist_ok=True)
         return [self.download(job_id, name, folder) for name in self.job(job_id).files]
 
-    def frames(self, job_id: str, from_: int = 0, encoding: str = "uint16",
-               max_behind: int | None = None) -> FrameStream:
-        """The job's frames from index `from_` as they are made (a context manager and an iterator of
-        StreamFrame); iteration ends with the server's end message. A viewer lagging more than
-        `max_behind` frames (default: the server's) skips to the newest; 0: every frame."""
-        url = self.access.frames_url(self.url, job_id, from_, encoding, max_behind)
-        return FrameStream(job_id, url, self.url)
-
     def close(self) -> None:
         self._http.close()
 
     def __enter__(self) -> Client:
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class FrameStream(FrameFeed):
-    """A job's live frames, with what the stream has told so far (FrameFeed: hello, triangles,
-    status, end, dropped); connects on entering or on the first iteration."""
-
-    def __init__(self, job_id: str, url: str, base: str):
-        super().__init__(job_id, url.split("?")[0])
-        self._connect_url = url
-        self._base = base
-        self._ws: ClientConnection | None = None
-        self._connection = ExitStack()  # websockets >= 17.1 wants its sync connection as a context
-
-    def _recv(self, ws: ClientConnection) -> str | bytes:
-        try:
-            return ws.recv()
-        except ConnectionClosed as err:
-            raise self.closed(err) from None
-
-    def open(self) -> FrameStream:
-        """Connect and read the hello message."""
-        if self._ws is None:
-            try:
-                self._ws = self._connection.enter_context(connect(self._connect_url, **OPTIONS))
-            except (OSError, InvalidHandshake, TimeoutError) as err:
-                raise handshake_error(err, self._base, self._connect_url) from None
-            while not self.greeted(self._recv(self._ws)):
-                pass
-        return self
-
-    def __iter__(self) -> Iterator[StreamFrame]:
-        ws = self.open()._ws
-        try:
-            while self.end is None:
-                frame = self.take(self._recv(ws))
-                if frame is not None:
-                    yield frame
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        self._ws = None
-        self._connection.close()
-
-    def __enter__(self) -> FrameStream:
-        return self.open()
 
     def __exit__(self, *exc: object) -> None:
         self.close()
