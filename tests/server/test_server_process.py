@@ -77,10 +77,11 @@ def test_a_server_killed_mid_job_reruns_it_after_a_restart(tmp_path):
             bundle = make_bundle({"scene.toml": SCENE})
             job = client.post("/api/v1/jobs", files={"bundle": ("b.zip", bundle)}).json()
             wait_for(client, job["id"], lambda j: j["status"] == "running" and j["frames"] >= 2)
-        orphans = _children(process.pid)
         process.send_signal(signal.SIGKILL)
         process.wait()
-        assert orphans and _gone(orphans)  # a worker whose server died stops by itself
+        out = data / "jobs" / job["id"] / "out"
+        assert _appears(out / "scene.partial.trj")  # its orphan worker stopped, keeping its frames
+        assert not (out / ".scene.trj.part").exists()
         process, base = start_server(data, tmp_path / "second.log")
         with httpx.Client(base_url=base, headers=headers, timeout=30) as client:
             listed = client.get("/api/v1/jobs").json()
@@ -101,22 +102,10 @@ def test_a_server_killed_mid_job_reruns_it_after_a_restart(tmp_path):
         process.wait(30)
 
 
-def _children(pid: int) -> list[int]:
-    """The processes whose parent is `pid`."""
-    found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
-                found.append(int(stat.parent.name))
-        except (OSError, ValueError, IndexError):
-            continue
-    return found
-
-
-def _gone(pids: list[int], timeout: float = 30.0) -> bool:
+def _appears(path: Path, timeout: float = 30.0) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if not any(Path(f"/proc/{p}").exists() for p in pids):
+        if path.exists():
             return True
         time.sleep(0.1)
     return False
