@@ -108,6 +108,9 @@ def test_a_bad_token_and_another_owners_job_are_one_line_errors(live_server: Liv
         with pytest.raises(ServiceError) as err:
             bob.job(job.id)
         assert err.value.status == 404
+        with pytest.raises(ServiceError) as err:
+            bob.job("../jobs")  # an id is one path segment, not a way to another route
+        assert err.value.status == 404
         with pytest.raises(ServiceError, match="no job"):
             list(bob.frames(job.id))
     assert run(["jobs", "--server", live_server.url, "--token", "not-a-token"]) == 2

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlencode
+from urllib.parse import quote, urlencode
 
 import httpx
 
@@ -52,7 +52,7 @@ class Access:
         query = {"from": from_, "encoding": check_encoding(encoding)}
         query |= {} if max_behind is None else {"max_behind": max_behind}
         query |= {"token": self.token} if self.token else {"read": self.read} if self.read else {}
-        return f"ws{base.removeprefix('http')}{API}/jobs/{job_id}/frames?{urlencode(query)}"
+        return f"ws{base.removeprefix('http')}{API}{_job_path(job_id, 'frames')}?{urlencode(query)}"
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,11 @@ class Call:
     path: str
     parse: Callable[[Any], Any]
     options: dict = field(default_factory=dict)
+
+
+def _job_path(job_id: str, *rest: str) -> str:
+    """The path of a job's route, every part escaped (an id or name cannot reach another route)."""
+    return "/".join(["/jobs", *(quote(part, safe="") for part in (job_id, *rest))])
 
 
 def _bundle(scene: str | Path | bytes) -> bytes:
@@ -86,7 +91,7 @@ def batch(scene: str | Path | bytes, variants: list[dict]) -> Call:
 
 
 def job(job_id: str) -> Call:
-    return Call("GET", f"/jobs/{job_id}", Job.from_json)
+    return Call("GET", _job_path(job_id), Job.from_json)
 
 
 def jobs(offset: int = 0, limit: int = 50) -> Call:
@@ -95,19 +100,19 @@ def jobs(offset: int = 0, limit: int = 50) -> Call:
 
 
 def cancel(job_id: str) -> Call:
-    return Call("POST", f"/jobs/{job_id}/cancel", Job.from_json)
+    return Call("POST", _job_path(job_id, "cancel"), Job.from_json)
 
 
 def delete(job_id: str) -> Call:
-    return Call("DELETE", f"/jobs/{job_id}", lambda _: None)
+    return Call("DELETE", _job_path(job_id), lambda _: None)
 
 
 def link(job_id: str) -> Call:
-    return Call("POST", f"/jobs/{job_id}/links", lambda d: ReadLink(d["token"], d["url"]))
+    return Call("POST", _job_path(job_id, "links"), lambda d: ReadLink(d["token"], d["url"]))
 
 
 def file_path(job_id: str, name: str) -> str:
-    return f"{API}/jobs/{job_id}/files/{name}"
+    return API + _job_path(job_id, "files", name)
 
 
 def download_target(name: str, dest: str | Path | None) -> Path:
@@ -156,8 +161,10 @@ def checked(response: httpx.Response, base: str, what: str) -> httpx.Response:
 
 
 def unreachable(base: str, err: Exception) -> ServiceError:
-    """A connection failure as one line naming the server."""
+    """A connection failure as one line naming the server: not reached, or reached and silent."""
     reason = str(err) or type(err).__name__
+    if isinstance(err, httpx.TimeoutException) and not isinstance(err, httpx.ConnectTimeout):
+        return ServiceError(f"no answer from the server at {base} in time ({type(err).__name__})")
     return ServiceError(f"cannot reach the server at {base} ({reason})")
 
 
