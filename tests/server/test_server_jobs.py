@@ -9,7 +9,9 @@ import time
 import numpy as np
 
 from efabric.io.frame_stream import decode_frame
+from efabric.io.read import read_animation
 from efabric.io.trj import TrajectoryReader
+from efabric.server.worker import EXPORT_TOLERANCE_M
 from tests.server.conftest import Server, serve
 
 LONGER = '[simulation]\nduration = 20\n[garment]\nbundled = "skirt"\nspacing = 0.1\n'
@@ -40,7 +42,7 @@ def test_a_skirt_job_end_to_end_with_its_live_frames(service: Server, tmp_path):
     assert "running" in [t.get("status") for t in texts if t["type"] == "status"]
     done = service.wait(job["id"])
     assert done["status"] == "done" and done["error"] is None and done["frames"] == len(frames)
-    assert set(done["files"]) == {"skirt.trj", "skirt.png", "summary.json"}
+    assert set(done["files"]) == {"skirt.trj", "skirt.png", "skirt.glb", "skirt.wvt", "summary.json"}
     trj = tmp_path / "skirt.trj"
     trj.write_bytes(service.client.get(f"/api/v1/jobs/{job['id']}/files/skirt.trj",
                                        headers=service.headers).content)
@@ -54,6 +56,14 @@ def test_a_skirt_job_end_to_end_with_its_live_frames(service: Server, tmp_path):
         assert np.abs(frame.positions - reader[frame.index]).max() <= frame.tolerance + 1e-7
     summary = service.client.get(f"/api/v1/jobs/{job['id']}/files/summary.json", headers=service.headers)
     assert summary.json() == done["summary"] and done["summary"]["trajectory"] == "skirt.trj"
+    for name in ("skirt.wvt", "skirt.glb"):
+        (tmp_path / name).write_bytes(service.client.get(f"/api/v1/jobs/{job['id']}/files/{name}",
+                                                         headers=service.headers).content)
+    compressed = read_animation(tmp_path / "skirt.wvt")
+    assert compressed.n_frames == len(reader)
+    assert np.abs(compressed.positions - reader.animation().positions).max() <= EXPORT_TOLERANCE_M + 1e-6
+    glb = (tmp_path / "skirt.glb").read_bytes()
+    assert glb[:4] == b"glTF" and int.from_bytes(glb[8:12], "little") == len(glb)
 
     texts, resumed = receive_stream(service, job["id"], **{"from": 10, "encoding": "float32"})
     assert texts[0]["from"] == 10 and [f.index for f in resumed] == list(range(10, len(reader)))

@@ -12,12 +12,16 @@ from pathlib import Path
 from efabric.errors import ConfigError, EfabricError
 from efabric.garment.job import check_scene, run_dressing, scene_avatar, scene_garment, scene_placements
 from efabric.garment.scene import load_scene
+from efabric.io import wvt
+from efabric.io.gltf import write_glb
+from efabric.io.trj import read_trj
 from efabric.physics.simulation import Observer
 from efabric.server.scenes import public_message
 from efabric.server.settings import JobLimits
 from efabric.server.store import DONE, FAILED, RUNNING, Store, now
 
 REPORT_EVERY_S = 0.2  # progress and frame count reach the table at most this often
+EXPORT_TOLERANCE_M = 1e-3  # the .wvt's guaranteed vertex error (`efabric compress`'s default)
 
 
 def run_label(label: str) -> str:
@@ -83,7 +87,15 @@ def _dress(store: Store, number: int, scene_path: Path, out: Path, label: str, l
     reporter = _Reporter(store, number, scene.simulation.duration)
     summary = run_dressing(garment, avatar, scene, out, placements=placements, label=run_label(label),
                            base=base, observers=[reporter], limits=limits.run)
+    write_exports(out, run_label(label))
     return summary, reporter.frames
+
+
+def write_exports(out: Path, label: str) -> None:
+    """The finished trajectory also as an animated .glb (for a browser) and a .wvt (1 mm)."""
+    anim = read_trj(out / f"{label}.trj")
+    write_glb(out / f"{label}.glb", anim)
+    wvt.write_wvt(out / f"{label}.wvt", wvt.encode(anim, EXPORT_TOLERANCE_M))
 
 
 def run_job(database: str, number: int, folder: str, limits: JobLimits) -> None:
