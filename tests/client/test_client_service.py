@@ -187,3 +187,28 @@ def test_submit_prints_the_job_and_a_watched_job_cancelled_is_one_line_exit_2(li
         client.cancel(busy["id"])
     assert code == [2] and not out.exists()
     assert capsys.readouterr().err.splitlines() == [f"efabric: {skirt_scene}: job {mine[0].id} cancelled"]
+
+
+def test_batch_watch_downloads_each_variant_into_its_folder(live_server: LiveServer, skirt_scene, tmp_path,
+                                                            capsys):
+    server = ["--server", live_server.url, "--token", live_server.token]
+    variants = tmp_path / "variants.json"
+    variants.write_text(json.dumps([{"label": "coarse", "set": {"garment.spacing": 0.1}},
+                                    {"label": "silk", "set": {"materials.default": "silk"}}]))
+    out = tmp_path / "out"
+    code = run(["batch", str(skirt_scene), str(variants), *server, "--watch", "-o", str(out), "--json",
+                "--allow-crossings"])
+    jobs = json.loads(capsys.readouterr().out)["jobs"]
+    assert code == 0 and [(j["label"], j["status"]) for j in jobs] == [("coarse", "done"), ("silk", "done")]
+    for job in jobs:
+        assert sorted(p.name for p in (out / job["label"]).iterdir()) == sorted(job["files"])
+        assert json.loads((out / job["label"] / "summary.json").read_text()) == job["summary"]
+        assert len(TrajectoryReader(out / job["label"] / f"{job['label']}.trj")) == job["frames"] > 0
+
+    variants.write_text(json.dumps([{"label": "../up", "set": {}}]))
+    with Client(live_server.url, live_server.token) as client:
+        before = client.jobs().total
+        assert run(["batch", str(skirt_scene), str(variants), *server]) == 2
+        assert client.jobs().total == before
+    assert capsys.readouterr().err == f"efabric: {variants}: 0.label: every variant needs a label that can " \
+                                      "name a folder (no / or ..)\n"

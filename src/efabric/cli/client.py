@@ -1,4 +1,4 @@
-"""`efabric submit`, `efabric watch` and `efabric jobs`: the job service from the command line."""
+"""`efabric submit`, `batch`, `watch` and `jobs`: the job service from the command line."""
 
 from __future__ import annotations
 
@@ -72,6 +72,76 @@ def submit(
                                path=scene_file)
         client.download_all(job.id, out)
     _report(job.summary, out, as_json, allow_crossings, scene_file)
+
+
+def batch(
+    scene_file: Path = typer.Argument(..., help="Scene configuration TOML, bundled with the files it names."),
+    variants_file: Path = typer.Argument(..., help='JSON list of variants: [{"label": "denim", "set": '
+                                         '{"materials.default": "denim"}}, ...] (dotted scene keys).'),
+    server: str | None = SERVER,
+    token: str | None = TOKEN,
+    watch: bool = typer.Option(False, "--watch", help="Wait for every job and download each one's "
+                               "results into OUT/LABEL."),
+    out: Path = typer.Option(Path("out"), "-o", "--out", help="With --watch: folder for the results."),
+    as_json: bool = JSON_OPT,
+    allow_crossings: bool = ALLOW_CROSSINGS,
+) -> None:
+    """Submit one job per variant of a scene (sizes, fabrics, ...); with --watch, wait for them all.
+
+    Prints the jobs (id, label, status, failed checks). With --watch: exit status 2 when a job
+    failed or was cancelled, else 3 when a final state fails a check (--allow-crossings: warn)."""
+    import json
+    import warnings
+
+    from efabric.client import Client, bundle_scene
+    from efabric.client.api import plain_name
+    from efabric.errors import CheckFailed, ConfigError, ServiceError
+    from efabric.garment.scene import load_scene
+
+    try:
+        variants = json.loads(variants_file.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:
+        raise ConfigError(f"not valid JSON: {err}", path=variants_file) from None
+    labels = [v.get("label") if isinstance(v, dict) else None for v in variants] \
+        if isinstance(variants, list) else [None]
+    for k, name in enumerate(labels):
+        if not isinstance(name, str) or not plain_name(name):
+            raise ConfigError("every variant needs a label that can name a folder (no / or ..)",
+                              path=variants_file, item=f"{k}.label")
+    if watch and out.exists() and not out.is_dir():
+        raise ConfigError("exists and is not a folder", path=out, item="--out")
+    scene = load_scene(scene_file)
+    with Client(server or scene.server.address, token) as client:
+        jobs = client.batch(bundle_scene(scene_file), variants)
+        if watch:
+            finished = []
+            counter = "{task.completed:g}/{task.total:g} jobs"
+            with progress(f"batch of {len(jobs)}", len(jobs), counter) as tick:
+                for job in jobs:
+                    finished.append(client.wait(job.id))
+                    tick(len(finished))
+            jobs = finished
+            for job in jobs:
+                if job.status == "done":
+                    client.download_all(job.id, out / job.label)
+    figures = {"jobs": [j.as_dict() for j in jobs]}
+    if as_json:
+        emit(figures, True)
+    else:
+        table([[j.id, j.label, j.status, ", ".join(j.summary.get("failed_checks", [])), j.error or ""]
+               for j in jobs], ("id", "label", "status", "failed checks", "error"))
+    if not watch:
+        return
+    unfinished = [f"{j.label} {j.status}" for j in jobs if j.status != "done"]
+    if unfinished:
+        raise ServiceError(f"{len(unfinished)} of {len(jobs)} jobs did not finish: {', '.join(unfinished)}",
+                           path=scene_file)
+    failing = [j.label for j in jobs if j.summary.get("failed_checks")]
+    if failing:
+        problem = f"the final state of {', '.join(failing)} fails its checks (results in {out})"
+        if not allow_crossings:
+            raise CheckFailed(problem + "; --allow-crossings: warn only", path=scene_file)
+        warnings.warn(problem, UserWarning, stacklevel=1)
 
 
 def watch(
@@ -148,7 +218,8 @@ def jobs(
 
 
 def register(app: typer.Typer) -> None:
-    """Add `submit`, `watch` and `jobs` to the main app."""
+    """Add `submit`, `batch`, `watch` and `jobs` to the main app."""
     app.command()(submit)
+    app.command()(batch)
     app.command()(watch)
     app.command()(jobs)

@@ -115,10 +115,15 @@ def file_path(job_id: str, name: str) -> str:
     return API + _job_path(job_id, "files", name)
 
 
+def plain_name(name: str) -> bool:
+    """True for a name that is one file name in a folder (no separators, not . or ..)."""
+    return bool(name) and Path(name).name == name and name not in (".", "..") and "\\" not in name
+
+
 def download_target(name: str, dest: str | Path | None) -> Path:
     """Where a result file `name` goes: `dest` itself, or `name` in the folder `dest` (default: the
     working folder); a name that is not a plain file name is refused."""
-    if not name or Path(name).name != name or name in (".", ".."):
+    if not plain_name(name):
         raise ServiceError(f"refusing the result file name {name!r}: not a plain file name")
     target = Path(dest) if dest is not None else Path(name)
     if target.is_dir():
