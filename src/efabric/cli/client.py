@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 from efabric.cli.output import JSON_OPT, check_output_file, emit, progress, table
-from efabric.cli.simulate import ALLOW_CROSSINGS, _report, _simulating
+from efabric.cli.simulate import ALLOW_CROSSINGS, _report, _simulating, checks_failed
 
 SERVER = typer.Option(None, "--server", envvar="EFABRIC_SERVER", show_default=False,
                       help="The service's URL, http://HOST:PORT (default: the scene's \\[server] address, "
@@ -91,11 +91,10 @@ def batch(
     Prints the jobs (id, label, status, failed checks). With --watch: exit status 2 when a job
     failed or was cancelled, else 3 when a final state fails a check (--allow-crossings: warn)."""
     import json
-    import warnings
 
     from efabric.client import Client, bundle_scene
     from efabric.client.api import plain_name
-    from efabric.errors import CheckFailed, ConfigError, ServiceError
+    from efabric.errors import ConfigError, ServiceError
     from efabric.garment.scene import load_scene
 
     try:
@@ -138,10 +137,8 @@ def batch(
                            path=scene_file)
     failing = [j.label for j in jobs if j.summary.get("failed_checks")]
     if failing:
-        problem = f"the final state of {', '.join(failing)} fails its checks (results in {out})"
-        if not allow_crossings:
-            raise CheckFailed(problem + "; --allow-crossings: warn only", path=scene_file)
-        warnings.warn(problem, UserWarning, stacklevel=1)
+        checks_failed(f"the final state of {', '.join(failing)} fails its checks (results in {out})",
+                      allow_crossings, scene_file)
 
 
 def watch(

@@ -36,10 +36,6 @@ def _report(summary: dict, out: Path, as_json: bool, allow_crossings: bool, sour
             pattern_png: bool = False) -> None:
     """The summary (selected figures, or all as JSON) and the files written; then CheckFailed (exit
     status 3) naming the failed checks, or a warning with --allow-crossings."""
-    import warnings
-
-    from efabric.errors import CheckFailed
-
     files = ([out / "pattern.png"] if pattern_png else []) + [
         out / summary.get("trajectory", f"{summary['garment']}.trj"),
         out / summary.get("picture", f"{summary['garment']}.png"), out / "summary.json"]
@@ -47,10 +43,19 @@ def _report(summary: dict, out: Path, as_json: bool, allow_crossings: bool, sour
     emit(summary, as_json, lines, files=files)
     failed = summary.get("failed_checks", [])
     if failed:
-        problem = f"the final state fails its checks: {', '.join(failed)} (results in {out})"
-        if not allow_crossings:
-            raise CheckFailed(problem + "; --allow-crossings: warn only", path=source)
-        warnings.warn(problem, UserWarning, stacklevel=1)
+        checks_failed(f"the final state fails its checks: {', '.join(failed)} (results in {out})",
+                      allow_crossings, source)
+
+
+def checks_failed(problem: str, allow_crossings: bool, source: Path | None = None) -> None:
+    """CheckFailed (exit status 3) naming `problem`, or with --allow-crossings a warning."""
+    import warnings
+
+    from efabric.errors import CheckFailed
+
+    if not allow_crossings:
+        raise CheckFailed(problem + "; --allow-crossings: warn only", path=source)
+    warnings.warn(problem, UserWarning, stacklevel=1)
 
 
 def demo(
