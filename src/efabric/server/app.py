@@ -19,7 +19,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 from pydantic import TypeAdapter, ValidationError
 
 from efabric import __version__
-from efabric.errors import EfabricError
+from efabric.errors import EfabricError, config_error
 from efabric.server.bundle import Refused, receive, unpack
 from efabric.server.frames import Feeds, stream_frames, trajectory_candidates
 from efabric.server.limits import BodyLimit, RateLimiter
@@ -203,9 +203,11 @@ def create_app(config: ServerConfig) -> FastAPI:
         scene = checked_scene_name(scene)
         try:
             chosen = VARIANTS.validate_python(json.loads(variants))
-        except (json.JSONDecodeError, ValidationError) as err:
-            raise Refused(f"variants: not a JSON list of {{\"label\", \"set\"}} objects ({str(err)[:200]})") \
-                from None
+        except json.JSONDecodeError as err:
+            raise Refused(f"variants: not JSON ({err})") from None
+        except ValidationError as err:
+            raise Refused(f"variants: not a JSON list of {{\"label\", \"set\"}} objects "
+                          f"({config_error(err).message()})") from None
         if not 1 <= len(chosen) <= MAX_VARIANTS:
             raise Refused(f"variants: give 1 to {MAX_VARIANTS} variants, not {len(chosen)}")
         rows = [store.add_job(who, v.label, scene) for v in chosen]
@@ -230,7 +232,7 @@ def create_app(config: ServerConfig) -> FastAPI:
         return {"jobs": [describe(store.job_by_number(r.number)) for r in rows]}
 
     @app.get(f"{PREFIX}/jobs")
-    async def list_jobs(offset: int = Query(0, ge=0), limit: int = Query(50, ge=1, le=500),
+    async def list_jobs(offset: int = Query(0, ge=0, le=2**62), limit: int = Query(50, ge=1, le=500),
                   who: str = Depends(owner)) -> dict:
         """The caller's jobs, newest first."""
         rows, total = store.jobs(who, offset, limit)
