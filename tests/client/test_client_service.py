@@ -129,33 +129,6 @@ def test_an_unreachable_server_is_one_line_naming_it(skirt_scene, capsys):
     assert lines == [f"efabric: cannot reach the server at {url} ({lines[0].split('(', 1)[1]}"]
 
 
-def test_batch_cancel_delete_and_a_read_link(live_server: LiveServer, skirt_scene, tmp_path, capsys):
-    variants = [{"label": "fine", "set": {"garment.spacing": 0.09}},
-                {"label": "silk", "set": {"materials.default": "silk"}}]
-    with Client(live_server.url, live_server.token) as client:
-        fine, silk = client.batch(skirt_scene, variants)
-        assert (fine.label, silk.label) == ("fine", "silk") and fine.id != silk.id
-        assert client.cancel(silk.id).status == "cancelled"
-        link = client.link(fine.id)
-        assert link.token in link.url
-        with Client(live_server.url, read=link.token) as reader:
-            assert reader.wait(fine.id, poll=0.2, timeout=300).status == "done"
-            trj = reader.download(fine.id, "fine.trj", tmp_path / "shared.trj")
-            frames = list(reader.frames(fine.id, encoding="float32"))
-            with pytest.raises(ServiceError) as err:
-                reader.job(silk.id)
-            assert err.value.status == 404
-        assert run(["watch", fine.id, "--server", live_server.url, "--read", link.token, "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["frames_received"] == len(frames)
-        reference = TrajectoryReader(trj)
-        assert [f.index for f in frames] == list(range(len(reference))) and len(reference) > 0
-        assert all(np.array_equal(f.positions, reference[f.index]) for f in frames)
-        client.delete(silk.id)
-        with pytest.raises(ServiceError, match="no job") as err:
-            client.job(silk.id)
-        assert err.value.status == 404 and silk.id not in [j.id for j in client.jobs(0, 500).jobs]
-
-
 def test_a_result_name_that_is_not_a_plain_file_name_is_refused(live_server: LiveServer, tmp_path):
     with Client(live_server.url, live_server.token) as client:
         for name in ("../x.trj", "a/b", "..", ""):
@@ -189,8 +162,8 @@ def test_submit_prints_the_job_and_a_watched_job_cancelled_is_one_line_exit_2(li
     assert capsys.readouterr().err.splitlines() == [f"efabric: {skirt_scene}: job {mine[0].id} cancelled"]
 
 
-def test_batch_watch_downloads_each_variant_into_its_folder(live_server: LiveServer, skirt_scene, tmp_path,
-                                                            capsys):
+def test_batch_watch_downloads_each_variant_then_a_read_link_reads_one(live_server: LiveServer, skirt_scene,
+                                                                        tmp_path, capsys):
     server = ["--server", live_server.url, "--token", live_server.token]
     variants = tmp_path / "variants.json"
     variants.write_text(json.dumps([{"label": "coarse", "set": {"garment.spacing": 0.1}},
@@ -204,6 +177,26 @@ def test_batch_watch_downloads_each_variant_into_its_folder(live_server: LiveSer
         assert sorted(p.name for p in (out / job["label"]).iterdir()) == sorted(job["files"])
         assert json.loads((out / job["label"] / "summary.json").read_text()) == job["summary"]
         assert len(TrajectoryReader(out / job["label"] / f"{job['label']}.trj")) == job["frames"] > 0
+
+    coarse, silk = (job["id"] for job in jobs)
+    with Client(live_server.url, live_server.token) as client:
+        link = client.link(coarse)
+        assert link.token in link.url
+        with Client(live_server.url, read=link.token) as reader:
+            trj = reader.download(coarse, "coarse.trj", tmp_path / "shared.trj")
+            frames = list(reader.frames(coarse, encoding="float32"))
+            with pytest.raises(ServiceError) as err:
+                reader.job(silk)
+            assert err.value.status == 404
+        assert run(["watch", coarse, "--server", live_server.url, "--read", link.token, "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["frames_received"] == len(frames)
+        reference = TrajectoryReader(trj)
+        assert [f.index for f in frames] == list(range(len(reference))) and len(reference) > 0
+        assert all(np.array_equal(f.positions, reference[f.index]) for f in frames)
+        client.delete(silk)
+        with pytest.raises(ServiceError, match="no job") as err:
+            client.job(silk)
+        assert err.value.status == 404 and silk not in [j.id for j in client.jobs(0, 500).jobs]
 
     variants.write_text(json.dumps([{"label": "../up", "set": {}}]))
     with Client(live_server.url, live_server.token) as client:
