@@ -97,6 +97,12 @@ def test_an_oversize_upload_is_refused(tmp_path):
         big = bytes(range(256)) * 8000  # beyond the request body cap too
         response = client.post("/api/v1/jobs", headers=server.headers, files={"bundle": ("b.zip", big)})
         assert response.status_code == 413
+        body = (b'--x\r\nContent-Disposition: form-data; name="bundle"; filename="b.zip"\r\n\r\n' + big +
+                b"\r\n--x--\r\n")
+        chunked = (body[k:k + 65536] for k in range(0, len(body), 65536))  # no Content-Length
+        response = client.post("/api/v1/jobs", content=chunked,
+                               headers={**server.headers, "Content-Type": "multipart/form-data; boundary=x"})
+        assert response.status_code == 413 and "upload limit" in response.json()["detail"]
         assert _jobs_left(server) == 0
 
 

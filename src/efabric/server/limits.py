@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
+from fastapi import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 
@@ -29,7 +31,8 @@ class RateLimiter:
 
 class BodyLimit:
     """ASGI middleware: a request body beyond `limit` bytes is refused with 413, by its
-    Content-Length before it is read, or cut off when a chunked body runs over."""
+    Content-Length before it is read, or when a chunked body runs over (the route's body parser
+    passes the HTTPException on)."""
 
     def __init__(self, app: ASGIApp, limit: int):
         self.app, self.limit = app, limit
@@ -48,14 +51,18 @@ class BodyLimit:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.limit:
-                    return {"type": "http.disconnect"}
+                    raise HTTPException(413, _too_large_detail(self.limit))
             return message
 
         return await self.app(scope, counted, send)
 
 
+def _too_large_detail(limit: int) -> str:
+    return f"request body larger than the upload limit of {limit / 1e6:g} MB"
+
+
 async def _too_large(send: Send, limit: int) -> None:
-    body = (b'{"detail": "request body larger than the upload limit of %d MB"}' % (limit // 1_000_000))
+    body = json.dumps({"detail": _too_large_detail(limit)}).encode()
     await send({"type": "http.response.start", "status": 413,
                 "headers": [(b"content-type", b"application/json"), (b"content-length", b"%d" % len(body))]})
     await send({"type": "http.response.body", "body": body})
