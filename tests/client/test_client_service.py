@@ -76,7 +76,8 @@ def test_submit_watch_writes_the_results_and_watch_keeps_the_frames(live_server:
     report = json.loads(capsys.readouterr().out)
     assert code == (3 if report["failed_checks"] else 0)
     assert report == {**json.loads((out / "summary.json").read_text()), "files": report["files"]}
-    assert (out / "skirt.trj").is_file() and (out / "skirt.png").is_file()
+    assert sorted(report["files"]) == sorted(str(p) for p in out.iterdir())
+    assert {"skirt.trj", "skirt.png", "summary.json"} <= {p.name for p in out.iterdir()}
     assert run(["jobs", *server, "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     summary = {k: v for k, v in report.items() if k != "files"}

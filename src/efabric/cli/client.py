@@ -70,8 +70,8 @@ def submit(
         if job.status != "done":
             raise ServiceError(f"job {job.id} {job.status}{': ' + job.error if job.error else ''}",
                                path=scene_file)
-        client.download_all(job.id, out)
-    _report(job.summary, out, as_json, allow_crossings, scene_file)
+        files = client.download_all(job.id, out)
+    _report(job.summary, out, as_json, allow_crossings, scene_file, files=files)
 
 
 def batch(

@@ -33,10 +33,10 @@ ALLOW_CROSSINGS = typer.Option(
 
 
 def _report(summary: dict, out: Path, as_json: bool, allow_crossings: bool, source: Path | None = None,
-            pattern_png: bool = False) -> None:
-    """The summary (selected figures, or all as JSON) and the files written; then CheckFailed (exit
-    status 3) naming the failed checks, or a warning with --allow-crossings."""
-    files = ([out / "pattern.png"] if pattern_png else []) + [
+            pattern_png: bool = False, files: list[Path] | None = None) -> None:
+    """The summary (selected figures, or all as JSON) and the files written (by default the run's
+    own); then CheckFailed (exit status 3) naming the failed checks, or a warning with --allow-crossings."""
+    files = files or ([out / "pattern.png"] if pattern_png else []) + [
         out / summary.get("trajectory", f"{summary['garment']}.trj"),
         out / summary.get("picture", f"{summary['garment']}.png"), out / "summary.json"]
     lines = [f"{k:36s} {summary[k]}" for k in SUMMARY_KEYS if k in summary]
