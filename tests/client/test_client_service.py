@@ -59,7 +59,11 @@ def test_the_async_client_streams_float32_frames_from_k(live_server: LiveServer,
             done = await client.wait(job.id, poll=0.2, timeout=300)
             trj = await client.download(job.id, "async.trj", tmp_path)
             page = await client.jobs(0, 500)
-            return stream, frames, done, trj, page
+        async with AsyncClient(live_server.url, "not-a-token") as stranger:
+            for refused in (stranger.job(job.id), stranger.frames(job.id).open()):
+                with pytest.raises(ServiceError, match="API token"):
+                    await refused
+        return stream, frames, done, trj, page
 
     stream, frames, done, trj, page = asyncio.run(follow())
     reader = TrajectoryReader(trj)
