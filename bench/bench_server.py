@@ -27,6 +27,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosedError
 
 from efabric.io.frame_stream import decode_frame
 from efabric.server.frames import FrameFile, trajectory_candidates
@@ -92,6 +93,13 @@ def rss_mb(pid: int) -> float:
 
 
 async def viewer(url: str, delay: float, received: list, ends: list) -> None:
+    try:
+        await follow(url, delay, received, ends)
+    except ConnectionClosedError as closed:  # a viewer too slow to answer the server's keepalive pings
+        ends.append({"type": "closed", "code": closed.rcvd.code if closed.rcvd else closed.sent.code})
+
+
+async def follow(url: str, delay: float, received: list, ends: list) -> None:
     async with connect(url, max_size=None) as ws:
         async for message in ws:
             clock = time.time()
@@ -199,6 +207,7 @@ async def run(args, base: str, token: str, data: Path, server_pid: int) -> dict:
         "frames_streamed": total, "frames_per_second_streamed": total / span if span else None,
         "fast_viewers_missing_frames": sum(len(f) != trj_frames[number_to_job[f[0][0]]] for f in fast if f),
         "frames_dropped_for_slow_viewers": sum(e.get("dropped", 0) for e in ends),
+        "viewers_closed_by_keepalive": sum(e["type"] == "closed" for e in ends),
         "duplicate_frames": sum(len(f) - len({(n, i) for n, i, _ in f}) for f in received),
         "status_requests": len(statuses), "status_per_second": len(statuses) / load_span,
         "status_ok": codes.count(200), "status_429": codes.count(429),
