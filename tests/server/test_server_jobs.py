@@ -11,6 +11,7 @@ import numpy as np
 from efabric.io.frame_stream import decode_frame
 from efabric.io.read import read_animation
 from efabric.io.trj import TrajectoryReader
+from efabric.server.settings import JobLimits
 from efabric.server.worker import EXPORT_TOLERANCE_M
 from tests.server.conftest import Server, serve
 
@@ -93,3 +94,17 @@ def test_cancel_stops_a_running_job_and_keeps_its_frames(service: Server):
     assert final["status"] == "cancelled" and final["files"] == ["scene.partial.trj"]
     kept = service.app.state.config.jobs_folder / job["id"] / "out" / "scene.partial.trj"
     assert len(TrajectoryReader(kept)) >= 3
+
+
+def test_a_job_that_cannot_run_fails_with_its_one_line_reason(tmp_path):
+    with serve(tmp_path / "data", job=JobLimits(vertices=100)) as client:
+        server = Server(client, client.app.state.store.create_token("alice"))
+        too_fine = server.submit().json()
+        missing = server.submit({"scene.toml": '[garment]\npattern = "pieces/skirt.dxf"\n'}).json()
+        failed = [server.wait(job["id"]) for job in (too_fine, missing)]
+    assert [f["status"] for f in failed] == ["failed", "failed"]
+    assert failed[0]["error"] == ("bundle/scene.toml: garment.spacing: the garment has 201 vertices, beyond "
+                                  "this server's limit of 100; a coarser garment.spacing makes fewer")
+    assert failed[1]["error"].startswith("bundle/pieces/skirt.dxf: ")
+    assert all("\n" not in f["error"] and str(tmp_path) not in f["error"] for f in failed)
+    assert failed[0]["files"] == failed[1]["files"] == []

@@ -114,6 +114,8 @@ def run_job(database: str, number: int, folder: str, limits: JobLimits) -> None:
     except KeyboardInterrupt:
         return
     except EfabricError as err:
+        if isinstance(err, ConfigError) and err.path is None:  # a scene setting: name the scene, as the CLI
+            err = ConfigError(err.problem, path=scene_path, item=err.item)
         store.set(number, (RUNNING,), status=FAILED, error=public_message(err, root), finished=now())
     except Exception as err:  # noqa: BLE001 - any other failure is the job's one-line reason
         problem = f"internal error: {type(err).__name__}: {err}".splitlines()[0][:500]
