@@ -21,7 +21,7 @@ def test_arc_is_isometric_and_continues_along_the_tangent():
     assert np.all(seg <= 0.001 + 1e-12) and seg.min() > 0.001 * (1 - 1e-2)
 
 
-@pytest.mark.parametrize("angle,key", [(0.0, "bending_warp"), (90.0, "bending_weft")])
+@pytest.mark.parametrize("angle,key", [(0.0, "bending_warp"), (90.0, "bending_weft"), (45.0, "bending_bias")])
 def test_linear_rigidity_recovered_within_2_percent(angle, key):
     m = resolve_fabric("wang-pink-ribbon-brown").material()
     r = pure_bending_test(m, angle, steps=6)

@@ -142,45 +142,62 @@ def test_cylinder_energy_is_the_plate_energy_on_any_mesh(mesh, tol, angle):
         assert np.abs(kappa[inner] - expected).max() < 2e-3 / radius
 
 
-@pytest.mark.parametrize("b", [(2e-6, 1e-6, 0.8e-6), (1e-6, 1e-6, 1e-6), (6.6e-5, 7.2e-5, 2.3e-5),
-                               (1e-6, 1.2e-6, 2.6e-6)], ids=["aniso", "iso", "soft-bias", "stiff-bias"])
-def test_free_strip_follows_the_direction_law(b):
-    """A moment M t t^T on the plate's compliance gives the strip rigidity B(theta) of the law."""
+def held_strip(law, theta: float, moment: float) -> float:
+    """Bending curvature k_nn of a strip at theta under `moment` per unit width, its sections held
+    from twisting (k_nt = 0) and free across (M_tt = 0): Newton on the plate law itself."""
+    c, s = np.cos(theta), np.sin(theta)
+    along = np.array([c * c, s * s, c * s])  # (k11, k22, k12) of a unit k_nn
+    across = np.array([s * s, c * c, -c * s])  # of a unit k_tt
+    basis = np.column_stack([along, across])
+    q = np.zeros(2)
+    for _ in range(40):
+        _, m, tangent = law.evaluate((basis @ q)[None])
+        residual = basis.T @ m[0] - [moment, 0.0]
+        q = q - np.linalg.solve(basis.T @ tangent[0] @ basis, residual)
+    return float(q[0])
+
+
+TRIPLES = [(2e-6, 1e-6, 0.8e-6), (1e-6, 1e-6, 1e-6), (6.6e-5, 7.2e-5, 2.3e-5), (1e-6, 1.2e-6, 2.6e-6),
+           (1e-6, 1e-6, 50e-6), (9.917e-6, 2.6149e-6, 10.2171e-6), (12e-6, 1e-6, 0.3e-6)]
+
+
+@pytest.mark.parametrize("b", TRIPLES, ids=["aniso", "iso", "soft-bias", "stiff-bias", "bias-50x",
+                                            "feng-l260", "warp-12x"])
+def test_held_strip_follows_the_direction_law(b):
+    """Every positive (B1, B2, B45) gives a positive-definite plate whose held strips have B1, B45,
+    B2 at 0, 45, 90 deg and the law's B(theta) between."""
     material = fabric(*b)
     law = plate_law(material)
-    compliance = np.linalg.inv(law.stiffness())  # on (k11, k22, k12) vs (M11, M22, 2 M12)
+    assert np.all(np.linalg.eigvalsh(law.stiffness()) > 0)
+    for theta, expected in ((0.0, b[0]), (np.pi / 4, b[2]), (np.pi / 2, b[1])):
+        assert 1e-5 / held_strip(law, theta, 1e-5) == pytest.approx(expected, rel=1e-9)
     for theta in np.linspace(0.0, np.pi / 2, 7):
-        c, s = np.cos(theta), np.sin(theta)
-        moment = np.array([c * c, s * s, 2 * c * s])  # dW/dk for M t t^T with M = 1
-        k = compliance @ moment
-        along = c * c * k[0] + s * s * k[1] + 2 * c * s * k[2]
-        assert 1.0 / along == pytest.approx(float(material.bending_rigidity(theta)), rel=1e-12)
+        assert 1e-5 / held_strip(law, theta, 1e-5) == pytest.approx(float(material.bending_rigidity(theta)),
+                                                                      rel=1e-9)
 
 
-def test_free_bias_strip_follows_the_bias_curve():
-    """With moment curves, a free 45 deg strip under M bends by the bias curve's curvature at M."""
+def test_held_bias_strip_follows_the_bias_curve():
+    """With moment curves, a held 45 deg strip under M bends by the bias curve's curvature at M."""
     warp = PiecewiseLinearCurve((0.0, 50.0, 200.0), (0.0, 1e-4, 1.5e-4))
     bias = PiecewiseLinearCurve((0.0, 80.0, 300.0), (0.0, 0.9e-4, 1.4e-4))
     material = fabric(2e-6, 1e-6, 1.1e-6, moment_warp=warp, moment_bias=bias)
     law = plate_law(material)
     assert law.components[2].curve is not None
+    def curvature(curve, m):  # the curve's inverse, continued with its last segment
+        if m <= curve.y[-1]:
+            return float(np.interp(m, curve.y, curve.x))
+        return curve.x[-1] + (m - curve.y[-1]) * (curve.x[-1] - curve.x[-2]) / (curve.y[-1] - curve.y[-2])
+
     for m in (2e-5, 1.2e-4, 1.6e-4):
-        target = m * np.array([0.5, 0.5, 1.0])
-        k = np.zeros((1, 3))
-        for _ in range(30):  # Newton on dW/dk = target
-            _, moment, tangent = law.evaluate(k)
-            k = k + np.linalg.solve(tangent[0], target - moment[0])[None]
-        along = 0.5 * (k[0, 0] + k[0, 1] + 2 * k[0, 2])
-        expected = float(np.interp(m, bias.y, bias.x)) if m <= bias.y[-1] else None
-        if expected is None:
-            slope = (bias.x[-1] - bias.x[-2]) / (bias.y[-1] - bias.y[-2])
-            expected = bias.x[-1] + (m - bias.y[-1]) * slope
-        assert along == pytest.approx(expected, rel=1e-9)
+        assert held_strip(law, np.pi / 4, m) == pytest.approx(curvature(bias, m), rel=1e-9)
+        assert held_strip(law, 0.0, m) == pytest.approx(curvature(warp, m), rel=1e-9)
 
 
-def test_a_bias_above_what_a_plate_allows_is_refused():
-    with pytest.raises(MaterialError, match="too high"):
-        plate_law(fabric(1e-6, 1e-6, 50e-6))
+def test_curves_with_a_bias_near_the_warp_plus_weft_are_refused():
+    curve = PiecewiseLinearCurve((0.0, 100.0), (0.0, 1e-4))
+    plate_law(fabric(1e-6, 1e-6, 1.8e-6, moment_warp=curve))
+    with pytest.raises(MaterialError, match="bending Poisson ratio"):
+        plate_law(fabric(1e-6, 1e-6, 1.95e-6, moment_warp=curve))
 
 
 def test_clamp_is_the_full_spring_on_half_the_dual_length():

@@ -120,13 +120,14 @@ def tensile_cmd(
 def bending_length_cmd(
     material: str = material_option(),
     angle: float = typer.Option(0.0, "--angle", help="Strip direction from the warp, degrees."),
+    nonlinear: bool = typer.Option(False, help="Use the fabric's measured nonlinear bending law."),
     plot: Path | None = plot_option("a side view"),
     as_json: bool = JSON_OPT,
 ) -> None:
     """ASTM D1388 option A / FAST-2 cantilever: overhang at the 41.5 deg line, c = O/2, B = w c^3."""
     from efabric.lab.bending_length import bending_length_test
 
-    mat = _material(material)
+    mat = _material(material, nonlinear)
     _finish("lab bending-length", plot, as_json, lambda: bending_length_test(mat, angle))
 
 

@@ -5,14 +5,17 @@ horizontal through the edge; overhang O gives the bending length c = O/2 and the
 rigidity B = w c^3 (physics-validation.md section 3.1). The rig clamps the strip horizontally at
 the edge, hangs the overhang under gravity to static equilibrium and finds O by a secant search.
 
-Everything is per unit width. By default the simulated strip is narrow (cells four times longer
-than wide), free to curve anticlastically as the direction law assumes (physics-validation.md
-2.2a); width_m = 0.025 runs the full strip, which bends nearly cylindrically, so that a bias strip
-comes out about 5 % stiffer than B45 (docs/bending.md).
+Everything is per unit width. By default the simulated strip is narrow (cells sixteen times
+longer than wide: a wider one resists the anticlastic curvature of a soft-bias strip by stretching)
+and held as the direction law assumes (docs/bending.md): its sections kept from
+twisting, its clamp holding the middle of the root section only, so that it curves
+anticlastically; width_m = 0.025 runs the full strip, clamped in full and free to twist, which
+bends nearly cylindrically.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +31,8 @@ from efabric.lab.rig import (
     figure_axes,
     fixed_constraints,
     lift,
+    section_clamp,
+    section_hold,
     specimen_forces,
 )
 from efabric.lab.specimens import strip_mesh
@@ -36,6 +41,7 @@ from efabric.physics.model import build_cloth_model
 
 ASTM_CHORD_DEG = 41.5
 STRIP_WIDTH = 0.025  # m, the standard strip
+NARROW_ASPECT = 16  # cell length over cell width of the narrow strip
 
 
 def _shoot(load: float):
@@ -66,6 +72,41 @@ def elastica_shape(load: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Heavy-elastica centre line x/L, y/L (y downwards) at arc lengths s/L in [0, 1]."""
     _, _, x, y = _shoot(load).sol(np.asarray(s, dtype=float))
     return x, y
+
+
+def heavy_elastica_overhang(curvature: Callable[[np.ndarray], np.ndarray], weight: float, guess: float,
+                            chord_deg: float = ASTM_CHORD_DEG) -> float:
+    """Overhang O (m) at which an inextensible strip of weight `weight` (N/m^2) and moment law
+    k = curvature(M) (1/m at M N, M >= 0) hangs clamped horizontally with its chord at chord_deg.
+
+    The rig-independent reference for any moment law: shooting on theta' = k(M),
+    M' = -w (O - s) cos(theta), theta(0) = 0, M(O) = 0, then a root search on O from `guess`.
+    """
+    def tip(o: float) -> tuple[float, float]:
+        load = weight * o * o  # moments in units of w O^2, arc length in units of O
+
+        def rhs(s, y):
+            return [o * float(curvature(load * max(y[1], 0.0))), -(1.0 - s) * np.cos(y[0]),
+                    np.cos(y[0]), np.sin(y[0])]
+
+        def shoot(m0: float):
+            return solve_ivp(rhs, (0.0, 1.0), [0.0, m0, 0.0, 0.0], method="DOP853", rtol=1e-10,
+                             atol=1e-12).y[:, -1]
+
+        m0 = brentq(lambda m0: shoot(m0)[1], 0.0, 0.5, xtol=1e-12)
+        _, _, x, y = shoot(m0)
+        return x, y
+
+    def gap(log_o: float) -> float:
+        x, y = tip(float(np.exp(log_o)))
+        return float(np.degrees(np.arctan2(y, x))) - chord_deg
+
+    lo, hi = np.log(guess) - 0.5, np.log(guess) + 0.5
+    while gap(lo) > 0:
+        lo -= 0.5
+    while gap(hi) < 0:
+        hi += 0.5
+    return float(np.exp(brentq(gap, lo, hi, xtol=1e-9)))
 
 
 def elastica_load_for_chord(chord_deg: float = ASTM_CHORD_DEG) -> float:
@@ -108,9 +149,10 @@ class BendingLengthResult:
         save_figure(fig, path)
 
 
-def _hang(material: Material, p2: np.ndarray, tris: np.ndarray, angle_deg: float, load_guess: float
-          ) -> tuple[float, np.ndarray]:
-    """Chord angle (deg) and shape of the strip p2 (x from 0 to the overhang) hanging from a clamp.
+def _hang(material: Material, p2: np.ndarray, tris: np.ndarray, angle_deg: float, load_guess: float,
+          narrow: bool) -> tuple[float, np.ndarray]:
+    """Chord angle (deg) and shape of the strip p2 (x from 0 to the overhang) hanging from a clamp;
+    a narrow strip is held (rig.section_hold, rig.section_clamp), a wide one clamped in full.
 
     Newton starts from the heavy elastica of load_guess = w O^3 / B bent onto the strip
     without stretching (a flat start stalls: its tangent has no membrane-bending coupling).
@@ -124,10 +166,14 @@ def _hang(material: Material, p2: np.ndarray, tris: np.ndarray, angle_deg: float
     root = np.flatnonzero(p2[:, 0] < 1e-9 * overhang)
     tip = np.flatnonzero(p2[:, 0] > overhang * (1 - 1e-9))
     terms = specimen_forces(model, boundary_edges_on(model, root), x0)
+    clamp = fixed_constraints(len(x0), root)
+    if narrow:
+        terms.append(section_hold(model, p2))
+        clamp = section_clamp(len(x0), [root], p2)
     gx, gy = elastica_shape(load_guess, p2[:, 0] / overhang)
     guess = np.column_stack([gx * overhang, p2[:, 1], -gy * overhang])
     weight = STANDARD_GRAVITY * model.mass.sum()
-    x = equilibrium(model, terms, guess, fixed_constraints(len(x0), root),
+    x = equilibrium(model, terms, guess, clamp,
                     loads=[Gravity(model, (0.0, 0.0, -STANDARD_GRAVITY))], force_scale=weight,
                     what=f"bending length, overhang {overhang:.4f} m")
     t = x[tip].mean(axis=0)
@@ -150,10 +196,11 @@ def bending_length_test(material: Material, angle_deg: float = 0.0, *, nx: int =
     log_o = np.log(2.0 * np.cbrt(b / w))
     # One mesh for the whole search, stretched along x to each overhang: chord(O) stays smooth.
     o_ref = float(np.exp(log_o))
-    p_ref, tris = strip_mesh(o_ref, width_m or o_ref / nx / 4 * ny, nx, ny, rotation_deg)
+    p_ref, tris = strip_mesh(o_ref, width_m or o_ref / nx / NARROW_ASPECT * ny, nx, ny, rotation_deg)
     for solve in range(1, max_solves + 1):
         o = float(np.exp(log_o))
-        chord, x = _hang(material, p_ref * [o / o_ref, 1.0], tris, angle_deg, min(w * o**3 / b, 20.0))
+        chord, x = _hang(material, p_ref * [o / o_ref, 1.0], tris, angle_deg, min(w * o**3 / b, 20.0),
+                         width_m is None)
         logs.append(log_o)
         chords.append(chord)
         if abs(chord - chord_deg) < tol_deg:

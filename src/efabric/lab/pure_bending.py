@@ -4,8 +4,9 @@ B is the slope of moment per unit width against curvature between 0.5 and 1.5 1/
 -0.5..-1.5), physics-validation.md section 3.2. Each chuck clamps an end edge of the strip in
 the plane tangent to the arc of the imposed curvature kappa (chuck rotation kappa * L); the
 interior relaxes to static equilibrium, and the chuck torque per unit width is, by virtual
-work, M = dE/d(kappa L) / width with E the equilibrium strain energy. Narrow strip as in
-bending_length.
+work, M = dE/d(kappa L) / width with E the equilibrium strain energy. Narrow strip held as in
+bending_length: the chucks hold each end section's middle and keep it from twisting, while it
+may curve anticlastically.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from efabric.errors import ConfigError
 from efabric.lab.conversions import si_bending_to_kes
 from efabric.lab.figures import save_figure
-from efabric.lab.rig import boundary_edges_on, equilibrium, figure_axes, fixed_constraints, lift
+from efabric.lab.rig import boundary_edges_on, equilibrium, figure_axes, lift, section_clamp, section_hold
 from efabric.lab.specimens import strip_mesh
 from efabric.physics.forces.bending import BendingForce, mirror_points
 from efabric.physics.forces.membrane import MembraneForce
@@ -91,11 +92,15 @@ def pure_bending_test(material: Material, angle_deg: float = 0.0, *, nx: int = 1
     edges = edges[np.abs(p2[edges[:, 0], 0] - p2[edges[:, 1], 0]) < 1e-12]  # the two end edges
     flat_ghosts = mirror_points(model, edges, lift(p2))[:, :2]
     membrane = MembraneForce(model)
-    constraints = fixed_constraints(model.n_vertices, ends)
+    hold = section_hold(model, p2)
+    sections = [np.flatnonzero(p2[:, 0] < 1e-12), np.flatnonzero(p2[:, 0] > GAUGE * (1 - 1e-12))]
 
     def energy(kappa: float) -> float:
         bending = BendingForce(model, clamped_edges=edges, clamp_points=arc(flat_ghosts, kappa))
-        terms = [membrane, bending]
+        terms = [membrane, bending, hold]
+        th = kappa * np.clip(p2[:, 0], 0.0, GAUGE)  # each chuck's section moves along its normal
+        normal = np.column_stack([-np.sin(th), np.zeros(len(th)), np.cos(th)])
+        constraints = section_clamp(model.n_vertices, sections, p2, normal)
         x = equilibrium(model, terms, arc(p2, kappa), constraints,
                         what=f"pure bending, kappa {kappa:.1f} 1/m")
         v = np.zeros_like(x)

@@ -21,8 +21,8 @@ class PiecewiseLinearCurve:
     y: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        x = np.asarray(self.x, dtype=float)
-        y = np.asarray(self.y, dtype=float)
+        x = np.array(self.x, dtype=float)
+        y = np.array(self.y, dtype=float)
         if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
             raise MaterialError("a curve needs at least two (x, y) points of equal count")
         if np.any(np.diff(x) <= 0):
@@ -31,9 +31,11 @@ class PiecewiseLinearCurve:
             raise MaterialError("curve values must be finite")
         object.__setattr__(self, "x", tuple(float(v) for v in x))
         object.__setattr__(self, "y", tuple(float(v) for v in y))
+        x.flags.writeable = y.flags.writeable = False
+        object.__setattr__(self, "_arrays", (x, y))  # read-only, for the many small evaluations of rigs
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(self.x), np.asarray(self.y)
+        return self._arrays
 
     def value(self, x: np.ndarray) -> np.ndarray:
         """y at x, extrapolated linearly with the end segments' slopes."""
@@ -45,6 +47,15 @@ class PiecewiseLinearCurve:
         y = np.where(lo, ys[0] + (x - xs[0]) * (ys[1] - ys[0]) / (xs[1] - xs[0]), y)
         return np.where(hi, ys[-1] + (x - xs[-1]) * (ys[-1] - ys[-2]) / (xs[-1] - xs[-2]), y)
 
+    def inverse(self, y: np.ndarray) -> np.ndarray:
+        """x at which an increasing curve reaches y (y >= 0), continued with its last segment."""
+        xs, ys = self.arrays()
+        if np.any(np.diff(ys) <= 0):
+            raise MaterialError("moment-curvature curves must increase")
+        y = np.asarray(y, dtype=float)
+        end = (xs[-1] - xs[-2]) / (ys[-1] - ys[-2])
+        return np.where(y > ys[-1], xs[-1] + (y - ys[-1]) * end, np.interp(y, ys, xs))
+
     def slope(self, x: np.ndarray) -> np.ndarray:
         """dy/dx of the segment containing x (the right segment at a break point)."""
         xs, ys = self.arrays()
@@ -54,15 +65,59 @@ class PiecewiseLinearCurve:
         return slopes[i]
 
 
-def bending_rigidity_at(theta: np.ndarray, b_warp: float, b_weft: float, b_bias: float) -> np.ndarray:
-    """Strip rigidity B(theta), N*m, theta from the warp (physics-validation.md section 2.2a).
+# The twist rigidity a bias strip may need, at most, in units of B45: above it (a bias close to or
+# above B1 + B2) a bending Poisson ratio carries the rest of the bias stiffness (docs/bending.md).
+TWIST_CAP = 20.0
 
-    1/B = cos^4/B1 + (4/B45 - 1/B1 - 1/B2) sin^2 cos^2 + sin^4/B2.
+
+def _poisson_scale(b_sum: float, b_prod: float, target: float) -> float:
+    """lambda >= 1 with lambda (B1 + B2) + 2 sqrt(B1 B2 lambda (lambda - 1)) = target (bisection)."""
+    lo, hi = 1.0, target / b_sum
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid * b_sum + 2.0 * np.sqrt(b_prod * mid * (mid - 1.0)) < target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def bending_stiffness(b_warp: float, b_weft: float, b_bias: float) -> np.ndarray:
+    """Plate stiffness D (3x3, N*m) on (k_11, k_22, k_12) whose held strips have B1, B2, B45.
+
+    A held strip is bent about its transverse axis, its sections kept from twisting (the chucks of
+    KES-FB2, the platform of ASTM D1388) but free to curve anticlastically; at 45 deg its rigidity
+    is 1/B45 = 1/(D11 + D22 + 2 D12) + 1/D66. D12 = 0 while D66 = 1/(1/B45 - 1/(B1 + B2)) stays
+    below TWIST_CAP B45; beyond, D66 = TWIST_CAP B45 and D11 = l B1, D22 = l B2,
+    D12 = sqrt(B1 B2 l (l - 1)) (held warp and weft strips still B1, B2). Every positive triple fits.
     """
-    c2 = np.cos(theta) ** 2
-    s2 = 1.0 - c2
-    inv = c2 * c2 / b_warp + (4.0 / b_bias - 1.0 / b_warp - 1.0 / b_weft) * s2 * c2 + s2 * s2 / b_weft
-    return 1.0 / inv
+    b_sum = b_warp + b_weft
+    if 1.0 / b_bias - 1.0 / b_sum > 1.0 / (TWIST_CAP * b_bias):
+        scale, coupling, twist = 1.0, 0.0, 1.0 / (1.0 / b_bias - 1.0 / b_sum)
+    else:
+        twist = TWIST_CAP * b_bias
+        scale = _poisson_scale(b_sum, b_warp * b_weft, 1.0 / (1.0 / b_bias - 1.0 / twist))
+        coupling = float(np.sqrt(b_warp * b_weft * scale * (scale - 1.0)))
+    return np.array([[scale * b_warp, coupling, 0.0], [coupling, scale * b_weft, 0.0], [0.0, 0.0, twist]])
+
+
+def held_strip_rigidity(stiffness: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """B(theta), N*m, of a held strip (no twist, free anticlastic curvature) of plate stiffness D:
+    D_nn - D_nt^2 / D_tt on the strip's bending (n) and transverse (t) curvatures."""
+    c, s = np.cos(theta), np.sin(theta)
+    along = np.stack([c * c, s * s, c * s], axis=-1)  # (k_11, k_22, k_12) of a unit k_nn
+    across = np.stack([s * s, c * c, -c * s], axis=-1)  # ... of a unit k_tt
+    d = np.asarray(stiffness, dtype=float)
+    d_nn = np.einsum("...i,ij,...j->...", along, d, along)
+    d_nt = np.einsum("...i,ij,...j->...", along, d, across)
+    d_tt = np.einsum("...i,ij,...j->...", across, d, across)
+    return d_nn - d_nt * d_nt / d_tt
+
+
+def bending_rigidity_at(theta: np.ndarray, b_warp: float, b_weft: float, b_bias: float) -> np.ndarray:
+    """Held-strip rigidity B(theta), N*m, theta from the warp: B1, B45, B2 at 0, 45, 90 deg and the
+    plate's (`bending_stiffness`) between them (docs/bending.md, "The direction law")."""
+    return held_strip_rigidity(bending_stiffness(b_warp, b_weft, b_bias), theta)
 
 
 # Physical bounds of every scalar (docs/reliability.md, "Materials"): wide enough for every fabric

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from efabric.errors import MaterialError
-from efabric.physics.material import Material, PiecewiseLinearCurve
+from efabric.physics.material import TWIST_CAP, Material, PiecewiseLinearCurve, bending_stiffness
 
 
 class _Law:
@@ -36,13 +36,7 @@ def _curve_integral(curve: PiecewiseLinearCurve, a: np.ndarray) -> np.ndarray:
 
 def _inverse(law: _Law, moment: np.ndarray) -> np.ndarray:
     """Curvature at which a law reaches the given moments (>= 0; linear beyond its points)."""
-    if law.curve is None:
-        return moment / law.rigidity
-    xs, ys = law.curve.arrays()
-    if np.any(np.diff(ys) <= 0):
-        raise MaterialError("moment-curvature curves must increase")
-    end = (xs[-1] - xs[-2]) / (ys[-1] - ys[-2])
-    return np.where(moment > ys[-1], xs[-1] + (moment - ys[-1]) * end, np.interp(moment, ys, xs))
+    return moment / law.rigidity if law.curve is None else law.curve.inverse(moment)
 
 
 class PlateLaw:
@@ -72,37 +66,40 @@ class PlateLaw:
         return w, moment, tangent
 
 
+def _sum_inverse(first: _Law, second: _Law, moment: np.ndarray) -> np.ndarray:
+    """Curvature u >= 0 at which the two laws' moments add up to the given moments."""
+    knots = [0.0, 1.0] + [x for law in (first, second) if law.curve is not None for x in law.curve.x]
+    u = np.unique(np.abs(knots))
+    total = first.evaluate(u)[1] + second.evaluate(u)[1]
+    return PiecewiseLinearCurve(tuple(u), tuple(total)).inverse(moment)
+
+
 def plate_law(material: Material) -> PlateLaw:
-    """The orthotropic plate whose free strips follow the direction law (physics-validation.md 2.2a;
-    compliance, bending Poisson ratio and twist curve in docs/bending.md)."""
+    """The orthotropic plate whose held strips follow the direction law (`bending_stiffness`;
+    curves and the twist curve in docs/bending.md)."""
     b1, b2, b45 = material.bending_warp, material.bending_weft, material.bending_bias
-    c = 4.0 / b45 - 1.0 / b1 - 1.0 / b2
-    eps = 0.1 / np.sqrt(b1 * b2)
+    d = bending_stiffness(b1, b2, b45)
     curves = (material.moment_warp, material.moment_weft, material.moment_bias)
-    if c < eps:  # bias above twice the harmonic mean: 1/B_t = eps, a bending Poisson ratio carries the rest
-        d12 = 0.5 * (c - eps)
-        compliance = np.array([[1.0 / b1, d12, 0.0], [d12, 1.0 / b2, 0.0], [0.0, 0.0, 0.25 * eps]])
-        if d12 * d12 >= 1.0 / (b1 * b2):
-            raise MaterialError("bending_bias is too high for an orthotropic plate with these warp and "
-                                "weft rigidities", item=material.name)
-        if any(curve is not None for curve in curves):
-            raise MaterialError("moment curves need bending_bias below 4/(1/bending_warp + "
-                                "1/bending_weft) (twice the harmonic mean)", item=material.name)
-        d = np.linalg.inv(compliance)
+    if all(curve is None for curve in curves):
         return PlateLaw(_Law(d[0, 0], None), _Law(d[1, 1], None), _Law(d[2, 2], None), d[0, 1])
+    if d[0, 1] != 0.0:
+        raise MaterialError("moment curves need a bias the plate holds without a bending Poisson ratio: "
+                            f"1/bending_bias - 1/(bending_warp + bending_weft) above 1/({TWIST_CAP:g} "
+                            "bending_bias)",
+                            item=material.name)
     warp = _Law(b1, material.moment_warp)
     weft = _Law(b2, material.moment_weft)
-    twist = _Law(4.0 / c, None)
-    if all(curve is None for curve in curves):
-        return PlateLaw(warp, weft, twist)
-    # twist curve 2 k_12(m) = 2 k_bias(2m) - k_warp(m) - k_weft(m), kept linear where it would not increase
+    twist = _Law(d[2, 2], None)
+    # A held 45 deg strip under M has k_11 = k_22 = u with M_11 + M_22 = M, and k_12 = v with
+    # dW/dk_12 = M: the twist curve is v(M) = k_bias(M) - u(M), kept linear where it would not increase.
     bias = _Law(b45, material.moment_bias)
-    knots = [np.asarray(curve.y) for curve in curves[:2] if curve is not None]
+    knots = [warp.evaluate(np.asarray(law.curve.x))[1] + weft.evaluate(np.asarray(law.curve.x))[1]
+             for law in (warp, weft) if law.curve is not None]
     if material.moment_bias is not None:
-        knots.append(0.5 * np.asarray(material.moment_bias.y))
+        knots.append(np.asarray(material.moment_bias.y))
     m = np.unique(np.concatenate([[0.0], *knots]))
     m = np.concatenate([m[m >= 0], [2.0 * m.max() + 1.0]])
-    gamma = 2.0 * _inverse(bias, 2.0 * m) - _inverse(warp, m) - _inverse(weft, m)
+    gamma = _inverse(bias, m) - _sum_inverse(warp, weft, m)
     if np.all(np.diff(gamma) > 0):
-        twist = _Law(twist.rigidity, PiecewiseLinearCurve(tuple(0.5 * gamma), tuple(2.0 * m)))
+        twist = _Law(twist.rigidity, PiecewiseLinearCurve(tuple(gamma), tuple(m)))
     return PlateLaw(warp, weft, twist)
