@@ -37,8 +37,10 @@ def test_a_job_running_when_the_server_died_is_interrupted_then_rerun(tmp_path):
         assert Server(client, server.token).job(job["id"])["status"] == "interrupted"
     with serve(data, rerun=False) as client:
         time.sleep(1.0)  # ten looks of the scheduler at the queue
-        assert Server(client, server.token).job(job["id"])["status"] == "interrupted"
+        left = Server(client, server.token).job(job["id"])
+        assert left["status"] == "interrupted" and left["stopped"]
     with serve(data) as client:
+        assert not Server(client, server.token).job(job["id"])["stopped"]  # it will be rerun
         done = Server(client, server.token).wait(job["id"])
         assert done["status"] == "done" and done["attempts"] == 1
         reader = TrajectoryReader(data / "jobs" / job["id"] / "out" / "scene.trj")

@@ -27,6 +27,7 @@ class Job:
     frames: int = 0
     files: list[str] = field(default_factory=list)
     summary: dict = field(default_factory=dict)
+    stopped: bool | None = None  # the server's word that the job will not change any more
 
     @classmethod
     def from_json(cls, data: dict) -> Job:
@@ -40,8 +41,9 @@ class Job:
 
     @property
     def final(self) -> bool:
-        """True once the job has stopped: done, failed, cancelled or interrupted."""
-        return self.status in FINAL_STATUSES
+        """True once the job has stopped: done, failed, cancelled, or interrupted on a server that
+        will not rerun it (the server's `stopped`; by status alone from a server without it)."""
+        return self.status in FINAL_STATUSES if self.stopped is None else self.stopped
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

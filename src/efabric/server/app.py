@@ -26,7 +26,7 @@ from efabric.server.limits import BodyLimit, RateLimiter
 from efabric.server.scenes import Variant, check_job_scene, write_variant
 from efabric.server.scheduler import Scheduler
 from efabric.server.settings import MB, ServerConfig
-from efabric.server.store import ACTIVE, CANCELLED, DONE, INTERRUPTED, QUEUED, JobRow, Store, now
+from efabric.server.store import ACTIVE, CANCELLED, DONE, INTERRUPTED, QUEUED, RECEIVING, JobRow, Store, now
 from efabric.server.worker import job_paths, run_label
 
 PREFIX = "/api/v1"
@@ -62,7 +62,9 @@ def create_app(config: ServerConfig) -> FastAPI:
     config.jobs_folder.mkdir(parents=True, exist_ok=True)
     store = Store(config.database_url)
     limiter = RateLimiter(config.rate, config.burst)
-    feeds = Feeds(ACTIVE + ((INTERRUPTED,) if config.rerun and config.run_jobs else ()))
+    # statuses a job leaves by itself: an interrupted job is rerun when this server runs jobs
+    going = ACTIVE + ((INTERRUPTED,) if config.rerun and config.run_jobs else ())
+    feeds = Feeds(going)
     scheduler: Scheduler | None = None
 
     @asynccontextmanager
@@ -152,7 +154,8 @@ def create_app(config: ServerConfig) -> FastAPI:
                 "status": row.status, "progress": row.progress, "error": row.error,
                 "created": _iso(row.created), "started": _iso(row.started), "finished": _iso(row.finished),
                 "frames": row.frames, "attempts": row.attempts, "files": files(row),
-                "summary": row.summary if done else None}
+                "summary": row.summary if done else None,
+                "stopped": row.status not in going and row.status != RECEIVING}
 
     def unpacked(bundle: UploadFile, scene: str, folder: Path) -> Path:
         """The upload received and unpacked into folder/bundle; the scene file's path there."""
