@@ -3,13 +3,12 @@ refusal is one line of {"detail": ...}."""
 
 from __future__ import annotations
 
-import pytest
+import schemathesis
 from hypothesis import HealthCheck, given, settings
 
 from efabric.server.app import create_app
 from efabric.server.settings import ServerConfig
 
-schemathesis = pytest.importorskip("schemathesis")
 EXAMPLES = 10  # per operation: a bounded run
 
 
