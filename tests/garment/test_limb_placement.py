@@ -215,3 +215,44 @@ def test_sleeves_on_a_garmentcode_body_in_a_and_t_pose(real_data, body):
         assert count_inside(x, avatar.vertices, avatar.faces) == 0
         ratios = _grain_ratios(mesh, x)
         assert np.percentile(np.abs(ratios - 1.0), 90) < 0.2
+
+
+def _row_end(mesh, x, y: float, medial: bool) -> np.ndarray:
+    """The placed position of the boundary node at grain height y (within 2 cm) on the piece's
+    crotch side (max x, as trouser_front draws it) or its outer side (min x)."""
+    b = mesh.boundary
+    row = b[np.abs(mesh.vertices[b, 1] - y) < 0.02]
+    return x[row[np.argmax(mesh.vertices[row, 0]) if medial else np.argmin(mesh.vertices[row, 0])]]
+
+
+def _trouser_halves(avatar, front, back) -> dict:
+    """Both legs' front and back (trouser_front shapes, mirrored where the crotch must go to the
+    other side) placed in their leg slots: (side, face) -> placed nodes."""
+    placed = {}
+    for side in ("left", "right"):
+        for face, mesh, flip in (("front", front, side == "left"), ("back", back, side == "right")):
+            placed[side, face] = place_piece(mesh.vertices, mesh.grain, Placement(
+                f"{side}_leg_{face}", "waist", clearance=0.02, flip=flip), avatar)
+    return placed
+
+
+def test_trouser_halves_meet_at_the_sides_and_on_the_mid_line(avatar):
+    front = trouser_front()
+    back = trouser_front(hip=0.30, knee=0.26, hem=0.23, crotch=0.09)  # a back is wider, its crotch deeper
+    placed = _trouser_halves(avatar, front, back)
+    for x in placed.values():
+        assert count_inside(x, avatar.vertices, avatar.faces) == 0
+    for side in ("left", "right"):
+        f, b = placed[side, "front"], placed[side, "back"]
+        # the side seams meet down the whole leg, over the hip too (where the wider back grows its
+        # ellipse a little more), the inseams below the crotch
+        for y in (0.05, 0.3, 0.55, 0.7, 0.8):
+            assert np.linalg.norm(_row_end(front, f, y, False) - _row_end(back, b, y, False)) < 0.04
+        for y in (0.05, 0.3, 0.55):
+            assert np.linalg.norm(_row_end(front, f, y, True) - _row_end(back, b, y, True)) < 0.025
+    # above the crotch the centre front and centre back of the two legs meet on the mid line
+    for face, mesh in (("front", front), ("back", back)):
+        for y in (0.75, 0.82):
+            left, right = (_row_end(mesh, placed[s, face], y, True) for s in ("left", "right"))
+            assert np.linalg.norm(left - right) < 0.015
+            assert (left[1] - avatar.landmarks["crotch"][1]) * (1 if face == "back" else -1) > 0.05
