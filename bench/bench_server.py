@@ -115,6 +115,25 @@ async def follow(url: str, delay: float, received: list, ends: list) -> None:
                 return
 
 
+def status_process(base: str, headers: dict, ids: list[str], rate: float, stop, out) -> None:
+    """`status_load` in a process of its own (spawned), so that the 50 viewers' decoding does not
+    slow the request rate; its (code, seconds) pairs go back through the queue `out`."""
+    async def main() -> list:
+        done, results = asyncio.Event(), []
+
+        async def watch_stop() -> None:
+            while not stop.is_set():
+                await asyncio.sleep(0.05)
+            done.set()
+
+        watcher = asyncio.create_task(watch_stop())
+        await status_load(base, headers, ids, rate, done, results)
+        await watcher
+        return results
+
+    out.put(asyncio.run(main()))
+
+
 async def status_load(base: str, headers: dict, ids: list[str], rate: float, stop: asyncio.Event,
                       results: list) -> None:
     pool = httpx.Limits(max_connections=20)
@@ -125,6 +144,8 @@ async def status_load(base: str, headers: dict, ids: list[str], rate: float, sto
                 code = (await c.get(f"/api/v1/jobs/{job_id}")).status_code
             except httpx.TimeoutException:
                 code = 0  # no answer within the client's 30 s
+            except httpx.TransportError:
+                code = -1  # the connection failed (a keep-alive closed as the request went out)
             results.append((code, time.perf_counter() - t0))
 
         pending, k = set(), 0
@@ -161,16 +182,18 @@ async def run(args, base: str, token: str, data: Path, server_pid: int) -> dict:
                                           args.slow_delay if v < args.slow else 0.0,
                                           received[v], ends))
                for v in range(args.viewers)]
-    stop, statuses, load_start = asyncio.Event(), [], time.perf_counter()
-    load = asyncio.create_task(status_load(base, headers, [j["id"] for j in jobs], args.status_rate, stop,
-                                           statuses))
+    stop_load, load_out, load_start = context.Event(), context.Queue(), time.perf_counter()
+    load = context.Process(target=status_process, args=(base, headers, [j["id"] for j in jobs],
+                                                        args.status_rate, stop_load, load_out))
+    load.start()
     peak_server = peak_workers = 0.0
     while not all(v.done() for v in viewers):
         peak_server = max(peak_server, rss_mb(server_pid))
         peak_workers = max(peak_workers, sum(rss_mb(p) for p in children(server_pid)))
         await asyncio.sleep(0.2)
-    stop.set()
-    await load
+    stop_load.set()
+    statuses = load_out.get(timeout=120)
+    load.join()
     load_span = time.perf_counter() - load_start
     await asyncio.gather(*viewers)
     stop_watch.set()
@@ -211,7 +234,7 @@ async def run(args, base: str, token: str, data: Path, server_pid: int) -> dict:
         "duplicate_frames": sum(len(f) - len({(n, i) for n, i, _ in f}) for f in received),
         "status_requests": len(statuses), "status_per_second": len(statuses) / load_span,
         "status_ok": codes.count(200), "status_429": codes.count(429),
-        "status_timeouts": codes.count(0),
+        "status_timeouts": codes.count(0), "status_connection_errors": codes.count(-1),
         "status_latency_ms_p50": 1e3 * float(np.percentile([t for _, t in statuses], 50)),
         "status_latency_ms_p99": 1e3 * float(np.percentile([t for _, t in statuses], 99)),
         "server_peak_rss_mb": round(peak_server, 1), "workers_peak_rss_mb": round(peak_workers, 1),
