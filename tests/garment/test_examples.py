@@ -20,8 +20,8 @@ SCENES = scene_files()
 
 def test_the_examples_are_there():
     names = {example_name(p).split("/")[0] for p in SCENES}
-    # issue 13's garments; the JBlockCreator trousers are not among them yet (docs/dressing.md, Examples)
-    assert {"tank", "tee", "gmh1006f18", "skirt_block", "shirt", "hoody"} <= names
+    # issue 13's garments (docs/dressing.md, Examples)
+    assert {"tank", "tee", "gmh1006f18", "skirt_block", "trousers_block", "shirt", "hoody"} <= names
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ from efabric.garment.scene import Scene, load_scene
 from efabric.patterns.mesh import mesh_piece
 from efabric.patterns.pieces import Piece
 from efabric.patterns.pipeline import prepare_garment
-from efabric.physics.collision.checks import count_inside
+from efabric.physics.collision.checks import count_inside, crossing_counts
 
 
 def _dense(corners: list, spacing: float = 0.02) -> np.ndarray:
@@ -256,3 +256,12 @@ def test_trouser_halves_meet_at_the_sides_and_on_the_mid_line(avatar):
             left, right = (_row_end(mesh, placed[s, face], y, True) for s in ("left", "right"))
             assert np.linalg.norm(left - right) < 0.015
             assert (left[1] - avatar.landmarks["crotch"][1]) * (1 if face == "back" else -1) > 0.05
+
+
+def test_a_trouser_hem_at_the_floor_goes_round_the_foot(avatar):
+    mesh = trouser_front(inseam=0.76)  # the hem 1 cm above the floor, beside the foot
+    x = place_piece(mesh.vertices, mesh.grain, Placement("right_leg_front", "waist", clearance=0.02), avatar)
+    assert x[:, 2].min() < 0.03
+    counts = crossing_counts(x, mesh.triangles, avatar.vertices, avatar.faces)
+    assert counts["cloth_edges_crossing_body"] == 0 and counts["body_edges_crossing_cloth"] == 0
+    assert counts["cloth_vertices_inside_body"] == 0

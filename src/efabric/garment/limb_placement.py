@@ -79,8 +79,10 @@ def place_on_limb(p: np.ndarray, avatar, slot: str, landmark: str, offset: float
     y, lo, hi = _rows(p, step)
     s_top = limb.station(avatar.landmarks[landmark]) - offset
     stations = s_top + (y[0] - y)
-    # past the wrist or ankle the hand or foot is no part of the limb: its last section is kept
-    outlines = [sections.outline(s) for s in np.minimum(stations, TIP * limb.length)]
+    # past the wrist the hand is no part of the arm: its last section is kept; a trouser hem
+    # goes round the foot
+    last = np.inf if limb.name.endswith("leg") else TIP * limb.length
+    outlines = [sections.outline(s) for s in np.minimum(stations, last)]
     centres = np.array([0.5 * (o.min(axis=0) + o.max(axis=0)) if len(o) >= 3 else (np.nan, np.nan)
                         for o in outlines])
     found = np.isfinite(centres[:, 0])
