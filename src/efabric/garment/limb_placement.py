@@ -108,21 +108,20 @@ def place_on_limb(p: np.ndarray, avatar, slot: str, landmark: str, offset: float
         need = max(girth, width / fraction)
         ellipses.append(e.grown(need) if e.perimeter < need else e)
         scales.append(fraction * ellipses[-1].perimeter / width if spread and width > 0 else 1.0)
-    rows = [_limb_row(limb, e, theta0, scale, 0.5 * (a + b)) for e, scale, a, b
+    rows = [_limb_row(e, theta0, scale, 0.5 * (a + b)) for e, scale, a, b
             in zip(ellipses, scales, lo, hi, strict=True)]
-    if spread:  # above the crotch a trouser piece covers its quarter of the pelvis, not of a leg
-        rows = _pelvis_rows(rows, limb, avatar, slot, stations, lo, hi, clearance)
     # each node between its two rows; the piece's +x walks clockwise in (u, v) so that its
     # counter-clockwise outline faces away from the axis
     t = np.clip((y[0] - p[:, 1]) / step, 0.0, len(y) - 1.0)
     k = np.minimum(t.astype(int), len(y) - 2) if len(y) > 1 else np.zeros(len(p), dtype=int)
     w = t - k if len(y) > 1 else np.zeros(len(p))
     s = s_top + (y[0] - p[:, 1])
-    x = np.zeros((len(p), 3))
-    for level in np.unique(k):  # placement time only: a loop over the rows
-        at = k == level
-        for j, weight in ((level, 1.0 - w[at]), (min(level + 1, len(y) - 1), w[at])):
-            x[at] += weight[:, None] * rows[j](p[at, 0], s[at])
+    if spread:  # above the crotch a trouser piece covers its quarter of the pelvis, not of a leg
+        world = _pelvis_rows([_on_limb(limb, row) for row in rows], limb, avatar, slot, stations, lo, hi,
+                             clearance)
+        x = _between_rows(world, k, w, p[:, 0], s)
+    else:
+        x = limb.world(np.column_stack([_between_rows(rows, k, w, p[:, 0], s), s]))
     if limb.name.endswith("leg"):  # the crotch: a leg's piece stays on its own side of the body,
         # MID_GAP off the mid plane so that the two legs' inner sides do not lie in one plane
         centre = float(avatar.landmarks["crotch"][0])
@@ -135,11 +134,31 @@ def place_on_limb(p: np.ndarray, avatar, slot: str, landmark: str, offset: float
     return x
 
 
-def _limb_row(limb: Limb, e: Ellipse, theta0: float, scale: float, mid: float):
-    """A row's map (piece x, station s) -> world points on the limb ellipse `e`: arc length
-    `scale` times the offset from the row's middle `mid`, clockwise from theta0."""
+def _between_rows(rows: list, k: np.ndarray, w: np.ndarray, px: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Each node's point between rows k and k + 1 (weights 1 - w, w) of the row maps (piece x,
+    station s) -> points."""
+    out = None
+    for level in np.unique(k):  # placement time only: a loop over the rows
+        at = k == level
+        for j, weight in ((level, 1.0 - w[at]), (min(level + 1, len(rows) - 1), w[at])):
+            value = rows[j](px[at], s[at])
+            out = np.zeros((len(px), value.shape[1])) if out is None else out
+            out[at] += weight[:, None] * value
+    return out
+
+
+def _limb_row(e: Ellipse, theta0: float, scale: float, mid: float):
+    """A row's map (piece x, station s) -> (u, v) on the limb ellipse `e`: arc length `scale`
+    times the offset from the row's middle `mid`, clockwise from theta0."""
     def place(px: np.ndarray, s: np.ndarray) -> np.ndarray:
-        return limb.world(np.column_stack([e.point(e.angle_at_arc(theta0, scale * (mid - px))), s]))
+        return e.point(e.angle_at_arc(theta0, scale * (mid - px)))
+    return place
+
+
+def _on_limb(limb: Limb, row):
+    """A (u, v) row map as world points at the nodes' stations."""
+    def place(px: np.ndarray, s: np.ndarray) -> np.ndarray:
+        return limb.world(np.column_stack([row(px, s), s]))
     return place
 
 
