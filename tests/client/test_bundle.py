@@ -1,5 +1,6 @@
 """The scene bundler: every referenced file travels, the unpacked scene loads and checks."""
 
+import sys
 import tomllib
 import zipfile
 from io import BytesIO
@@ -17,12 +18,26 @@ from efabric.patterns.pipeline import bundled_garment_files
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 SCENES = sorted(EXAMPLES.glob("*/scene*.toml"))
+sys.path.insert(0, str(EXAMPLES))
+from scenes import load_example  # noqa: E402
 
 
 def _unpack(archive: bytes, folder: Path) -> Path:
     with zipfile.ZipFile(BytesIO(archive)) as zf:
         zf.extractall(folder)
     return folder / SCENE_NAME
+
+
+def _example(scene_file: Path, real_data: Path, folder: Path) -> Path:
+    """The example scene as a file in `folder` that reaches the shared data wherever it is (the
+    shipped scenes name it as ../../../shared, beside the checkout; EFABRIC_SHARED may differ)."""
+    scene = load_example(scene_file, real_data.parents[1])
+    if scene.garment.seams:
+        scene.garment.seams = str(scene_file.parent / scene.garment.seams)
+    out = folder / "example" / scene_file.name
+    out.parent.mkdir(parents=True)
+    out.write_text(tomli_w.dumps(scene.model_dump(exclude_none=True)))
+    return out
 
 
 def _source_files(scene_file: Path) -> list[tuple[Path, str]]:
@@ -36,14 +51,15 @@ def _source_files(scene_file: Path) -> list[tuple[Path, str]]:
 
 @pytest.mark.parametrize("scene_file", SCENES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_an_example_scene_unpacks_to_a_scene_that_loads_with_identical_files(scene_file, real_data, tmp_path):
-    unpacked = _unpack(bundle_scene(scene_file), tmp_path)
+    scene_file = _example(scene_file, real_data, tmp_path)
+    unpacked = _unpack(bundle_scene(scene_file), tmp_path / "unpacked")
     scene = load_scene(unpacked)
     check_scene(scene, unpacked.parent)
     original = _source_files(scene_file)
     copied = _source_files(unpacked)
     assert len(copied) == len(original) > 0
     for (a, _), (b, _) in zip(original, copied, strict=True):
-        assert b.resolve().is_relative_to(tmp_path) and b.read_bytes() == a.read_bytes()
+        assert b.resolve().is_relative_to(tmp_path / "unpacked") and b.read_bytes() == a.read_bytes()
     assert scene.model_dump() | {"garment": None, "avatar": None} == \
         load_scene(scene_file).model_dump() | {"garment": None, "avatar": None}
 
@@ -63,7 +79,8 @@ def checking_server(tmp_path_factory):
 
 
 @pytest.mark.parametrize("scene_file", SCENES, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_the_server_accepts_the_bundle_of_an_example_scene(scene_file, real_data, checking_server):
+def test_the_server_accepts_the_bundle_of_an_example_scene(scene_file, real_data, checking_server, tmp_path):
+    scene_file = _example(scene_file, real_data, tmp_path)
     response = checking_server.post("/api/v1/jobs", files={"bundle": ("b.zip", bundle_scene(scene_file))},
                                     data={"label": scene_file.parent.name})
     assert response.status_code == 201, response.text
