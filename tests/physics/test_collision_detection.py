@@ -153,12 +153,20 @@ def test_intersecting_triangle_pairs():
 
     m = 2 * len(tris)
     i, j = np.triu_indices(m, 1)
-    brute = _intersecting(i, j, both, np.concatenate([tris, tris + len(p2)]))
+    brute = _intersecting(i, j, both, np.concatenate([tris, tris + len(p2)]), False)
     assert pairs == brute.sum()
     # the pairs themselves: each joins a triangle of the flat sheet with one of the crossing sheet
     found = intersecting_triangle_pairs(both, np.concatenate([tris, tris + len(p2)]))
     assert np.array_equal(np.sort(found[:, 0]), np.sort(i[brute]))
     assert np.all((found[:, 0] < len(tris)) & (found[:, 1] >= len(tris)))
+    # neighbours: a flat or curved sheet's triangles sharing a vertex do not cross...
+    assert len(intersecting_triangle_pairs(flat, tris, neighbours=True)) == 0
+    assert len(intersecting_triangle_pairs(tube, tris, neighbours=True)) == 0
+    # ...but a triangle folded through one it shares a vertex with does, and only with neighbours
+    fan = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.3, 0.3, -0.5], [0.3, 0.3, 0.5]])
+    two = np.array([[0, 1, 2], [0, 3, 4]])
+    assert len(intersecting_triangle_pairs(fan, two)) == 0
+    assert intersecting_triangle_pairs(fan, two, neighbours=True).tolist() == [[0, 1]]
 
 
 def test_coplanar_times_find_every_front_to_back_crossing():

@@ -46,3 +46,16 @@ def test_nothing_moves_where_nothing_crosses():
     x, tris, _ = _two_sheets(1e-3)  # dented, but still 1 mm above the lower sheet
     assert len(intersecting_triangle_pairs(x, tris)) == 0
     assert np.all(untangle(x, tris, np.ones(len(x), dtype=bool)) == 0.0)
+
+
+def test_a_triangle_through_a_neighbour_sharing_one_vertex_is_pulled_out():
+    # two triangles sharing vertex 0, the second's far edge through the first: only the
+    # neighbour-aware count sees such a pair (a hem folded through itself, docs/dressing.md)
+    x = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [0.0, 0.02, 0.0], [0.006, 0.006, -0.004],
+                  [0.006, 0.006, 0.004]])
+    tris = np.array([[0, 1, 2], [0, 3, 4]])
+    assert len(intersecting_triangle_pairs(x, tris)) == 0
+    assert len(intersecting_triangle_pairs(x, tris, neighbours=True)) == 1
+    d = untangle(x, tris, np.ones(len(x), dtype=bool), step=2e-4)
+    assert len(intersecting_triangle_pairs(x + d, tris, neighbours=True)) == 0
+    assert 0 < np.linalg.norm(d, axis=1).max() <= 50 * 2e-4 + 1e-12

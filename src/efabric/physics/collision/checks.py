@@ -83,36 +83,43 @@ def count_inside(points: np.ndarray, body_vertices: np.ndarray, body_faces: np.n
 
 
 @njit(cache=True)
-def _intersecting(first, second, x, tris):
-    """Mask over the candidate pairs (i < j, no shared vertex) whose triangles cross."""
+def _intersecting(first, second, x, tris, neighbours):
+    """Mask over the candidate pairs (i < j) whose triangles cross: an edge of one pierces the
+    other. Pairs sharing a vertex are left out, or with `neighbours` those sharing one are tested
+    by the edges away from it (two triangles sharing an edge meet only along it)."""
     hit = np.zeros(first.shape[0], dtype=np.bool_)
     for p in range(first.shape[0]):
         i, j = first[p], second[p]
         if i >= j:
             continue
         ti, tj = tris[i], tris[j]
-        shared = False
+        shared, common = 0, -1
         for a in range(3):
             for b in range(3):
                 if ti[a] == tj[b]:
-                    shared = True
-        if shared:
+                    shared += 1
+                    common = ti[a]
+        if shared > 1 or (shared == 1 and not neighbours):
             continue
         for s, t in ((ti, tj), (tj, ti)):
             for e in range(3):
-                if segment_hits_triangle(x[s[e]], x[s[(e + 1) % 3]], x[t[0]], x[t[1]], x[t[2]]):
+                u, w = s[e], s[(e + 1) % 3]
+                if u == common or w == common:
+                    continue
+                if segment_hits_triangle(x[u], x[w], x[t[0]], x[t[1]], x[t[2]]):
                     hit[p] = True
     return hit
 
 
-def intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Pairs (k, 2) of triangles sharing no vertex whose surfaces cross (an edge of one pierces the
-    other), each once with the lower index first."""
+def intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray, neighbours: bool = False) -> np.ndarray:
+    """Pairs (k, 2) of triangles whose surfaces cross (an edge of one pierces the other), each once
+    with the lower index first: pairs sharing no vertex, and with `neighbours` also those sharing
+    one (an edge away from the shared vertex through the other triangle)."""
     x = np.ascontiguousarray(x, dtype=float)
     tris = np.ascontiguousarray(triangles, dtype=np.int64)
     lo, hi = triangle_boxes(x, tris)
     first, second = SpatialHash(lo, hi).pairs(lo, hi)
-    hit = _intersecting(first, second, x, tris)
+    hit = _intersecting(first, second, x, tris, neighbours)
     return np.column_stack([first[hit], second[hit]])
 
 
@@ -122,7 +129,7 @@ def count_intersecting_triangle_pairs(x: np.ndarray, triangles: np.ndarray) -> i
 
 
 @njit(cache=True)
-def _edge_crossings(first, second, xe, edges, xt, tris, skip_shared):
+def edge_crossing_mask(first, second, xe, edges, xt, tris, skip_shared):
     """Mask over candidate (edge, triangle) pairs whose segment crosses the triangle; with
     skip_shared (one mesh), pairs where the edge shares a vertex with the triangle are not tested."""
     hit = np.zeros(first.shape[0], dtype=np.bool_)
@@ -148,7 +155,7 @@ def edge_triangle_crossings(xe: np.ndarray, edges: np.ndarray, xt: np.ndarray, t
     tlo, thi = triangle_boxes(xt, tris)
     ends = xe[edges]
     first, second = SpatialHash(tlo, thi).pairs(ends.min(axis=1), ends.max(axis=1))
-    hit = _edge_crossings(first, second, xe, edges, xt, tris, same_mesh)
+    hit = edge_crossing_mask(first, second, xe, edges, xt, tris, same_mesh)
     return np.column_stack([first[hit], second[hit]])
 
 
