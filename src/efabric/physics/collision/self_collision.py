@@ -46,13 +46,13 @@ class SelfCollider:
         self._frozen = None
         self._broad = SelfBroadPhase(self.n, self.tris, self.edges, self.edge_tri)
         self._candidates: SweptCandidates | None = None
-        self._ignored = np.zeros(self.n, dtype=bool)
+        self.ignored = np.zeros(self.n, dtype=bool)
 
     def ignore(self, vertices: np.ndarray) -> None:
         """Leave out pairs of `vertices` and of triangles touching them (open seams, whose partners
         must be allowed to meet)."""
-        self._ignored[:] = False
-        self._ignored[np.asarray(vertices, dtype=np.int64)] = True
+        self.ignored[:] = False
+        self.ignored[np.asarray(vertices, dtype=np.int64)] = True
 
     # -- ForceTerm -----------------------------------------------------------------------------
     def evaluate(self, x: np.ndarray, v: np.ndarray, t: float, jacobian: bool = False) -> ForceResult:
@@ -106,7 +106,7 @@ class SelfCollider:
         v = np.array(v_end, dtype=float)
         x1 = np.array(x_end, dtype=float)
         base = x1 - dt * v  # x_end = base + dt * v, whatever corrections made x_end
-        self._pairs(x0, x1, 0.5 * self.thickness)  # one broad phase for the proximity and the CCD
+        self.candidates(x0, x1, 0.5 * self.thickness)  # one broad phase for the proximity and the CCD
         idx, coef, n = self._contacts(x1, self.thickness)
         # close pairs: inelastic, the approaching relative normal velocity is removed
         self.stats["impulses"] += apply_impulses(v, self.inv_mass, idx, coef, n, np.zeros(len(idx)))
@@ -137,7 +137,7 @@ class SelfCollider:
         """Four-point form of vertex-triangle pairs: the vertex minus the triangle point."""
         return np.column_stack([pv, self.tris[pt]]), np.column_stack([np.ones(len(pv)), -w])
 
-    def _pairs(self, xa: np.ndarray, xb: np.ndarray, reach: float) -> SweptCandidates:
+    def candidates(self, xa: np.ndarray, xb: np.ndarray, reach: float) -> SweptCandidates:
         """Candidate pairs for contacts within 2 reach along the motions xa -> xb: the last broad
         phase's while its boxes cover these motions, else a new one with SLACK room around them."""
         c = self._candidates
@@ -148,7 +148,7 @@ class SelfCollider:
 
     def _crossings(self, x0: np.ndarray, x1: np.ndarray):
         """Vertex-triangle and edge-edge contacts during x0 -> x1 (four-point form and normals)."""
-        c = self._pairs(x0, x1, CCD_TOL)
+        c = self.candidates(x0, x1, CCD_TOL)
         pv, pt, w, _, n_vf = vf_ccd(x0, x1, self.tris, c.vt_vertex, c.vt_triangle, CCD_TOL)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
@@ -165,7 +165,7 @@ class SelfCollider:
     def _contacts(self, x: np.ndarray, radius: float):
         """Vertex-triangle and edge-edge pairs closer than `radius`, in four-point form."""
         x = np.ascontiguousarray(x, dtype=float)
-        c = self._pairs(x, x, 0.5 * radius)
+        c = self.candidates(x, x, 0.5 * radius)
         pv, pt, w, _, n_vf = vf_proximity(x, self.tris, c.vt_vertex, c.vt_triangle, radius)
         idx_vf, coef_vf = self._vf_contacts(pv, pt, w)
         e = self.edges
@@ -176,7 +176,7 @@ class SelfCollider:
 
     def _kept(self, idx, *rest):
         """The contacts touching no ignored vertex."""
-        if not self._ignored.any():
+        if not self.ignored.any():
             return (idx, *rest)
-        keep = ~self._ignored[idx].any(axis=1)
+        keep = ~self.ignored[idx].any(axis=1)
         return (idx[keep], *(r[keep] for r in rest))
