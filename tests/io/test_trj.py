@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from efabric.errors import FormatError
+from efabric.io.animation import Topology
 from efabric.io.trj import TrajectoryReader, TrajectoryWriter, read_trj, write_trj
 
 
@@ -151,3 +152,14 @@ def test_survivor_map_set_after_frames_were_written(tmp_path, cloth):
     assert np.array_equal(back[3], cloth.positions[3])
     with pytest.raises(ValueError):
         TrajectoryWriter(tmp_path / "x.trj", cloth.topology).set_survivor(survivor[:-1])
+
+
+def test_seamed_triangles_follow_the_survivors():
+    # two triangles sharing the edge 1-2 once vertex 3 is merged into 0; a third collapses
+    topo = Topology(triangles=np.array([[0, 1, 2], [1, 3, 2], [0, 3, 1]]), piece=np.zeros(4, dtype=np.int64),
+                    uv=np.zeros((4, 2), dtype=np.float32), survivor=np.array([0, 1, 2, 0]))
+    assert topo.seamed_triangles().tolist() == [[0, 1, 2], [1, 0, 2]]
+    x = np.arange(12.0).reshape(4, 3)
+    assert not topo.shows_seamed(x)  # vertex 3 not yet on vertex 0: before the merge
+    x[3] = x[0]
+    assert topo.shows_seamed(x)

@@ -21,6 +21,7 @@ from efabric.physics.collision.checks import (
     intersecting_triangle_pairs,
 )
 from efabric.physics.collision.combined import CollisionSet
+from efabric.physics.collision.guard import CrossingGuard, StillBody
 from efabric.physics.collision.self_collision import SelfCollider
 from efabric.physics.collision.untangle import untangle
 from efabric.physics.forces.cloth import cloth_forces
@@ -69,6 +70,9 @@ class DressingSimulation(Simulation):
         self.settings = settings
         self.body_vertices = np.asarray(body_vertices, dtype=float)
         self.body_faces = np.asarray(body_faces, dtype=np.int64)
+        self.still_body = (StillBody(self.body_vertices, self.body_faces)
+                           if settings.collision.crossing_guard else None)
+        self.guard_stats: dict[str, int] = {}
         self.original_model = cloth.model
         self.model: ClothModel = cloth.model
         self.survivor = np.arange(cloth.model.n_vertices)
@@ -126,9 +130,12 @@ class DressingSimulation(Simulation):
         if len(self.belt) and self.draping:
             body.mark_sticky(self.belt)  # belts stick once the seams are closed, not while joining
         self.body = body
-        # the body last on positions; self-collision checks the whole step again after its push-out
-        self.contacts = _Timed(CollisionSet([*handlers, body], recheck=self.layers), self.timings,
-                               "collisions")
+        self.guard = (CrossingGuard(self.still_body, model, self.layers, self.guard_stats)
+                      if self.still_body is not None else None)
+        # the body last on positions; self-collision checks the whole step again after its push-out,
+        # and the guard filters what all of them did
+        self.contacts = _Timed(CollisionSet([*handlers, body], recheck=self.layers, guard=self.guard),
+                               self.timings, "collisions")
 
     def _joining_at(self, t: float) -> bool:
         return bool(len(self.pairs)) and t < self.settings.seams.closing_time
@@ -179,7 +186,7 @@ class DressingSimulation(Simulation):
         while open seams are out of self-collision): the intersection contour is shrunk, then out
         of the body; vertices of triangles that still cross leave self-collision until they no
         longer do, so membrane and bending can pull the rest straight (docs/dressing.md)."""
-        tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles)
+        tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles, neighbours=True)
         if len(tangled):
             self.emit("untangle", crossing_pairs=int(len(tangled)))
             d = untangle(self.state.x, self.model.triangles, ~self.model.fixed,
@@ -187,8 +194,10 @@ class DressingSimulation(Simulation):
             moved = np.any(d != 0.0, axis=1)
             x = self.state.x + d
             x[moved] = self.body.project_out(x[moved])[0]
+            if self.guard is not None:
+                x = self.guard.resolve_motion(self.state.x, x)
             self.state = State(x, self.state.v, self.state.t, self.state.info)
-            tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles)
+            tangled = intersecting_triangle_pairs(self.state.x, self.model.triangles, neighbours=True)
         if len(tangled) or self._released:
             self.layers.ignore(np.unique(self.model.triangles[tangled.ravel()]))
             self._released = bool(len(tangled))
@@ -292,6 +301,7 @@ def final_checks(sim: DressingSimulation) -> dict:
         "largest_seam_gap_m": sim.largest_seam_gap(),
         **crossing_counts(x, sim.model.triangles, sim.body_vertices, sim.body_faces),
         "intersecting_cloth_triangle_pairs": int(count_intersecting_triangle_pairs(x, sim.model.triangles)),
+        "crossing_guard": dict(sim.guard_stats),
     }
 
 

@@ -107,6 +107,9 @@ class CollisionSettings(Section):
     thickness: float = Field(4e-3, ge=1e-5, le=0.05, description="cloth-body contact distance, m")
     friction: float = Field(0.3, ge=0, le=2.0, description="Coulomb coefficient against the body")
     self_collision: bool = True
+    crossing_guard: bool = Field(
+        True, description="filter every motion so that no step makes cloth cross the body or itself"
+    )
 
 
 class DressingSettings(Section):

@@ -53,6 +53,18 @@ class Topology:
     def n_triangles(self) -> int:
         return len(self.triangles)
 
+    def seamed_triangles(self) -> np.ndarray:
+        """The triangles after seaming (k, 3): eliminated vertices replaced by their survivors,
+        those that collapsed dropped; the surface the last frames show."""
+        tris = self.survivor[self.triangles]
+        keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+        return tris[keep]
+
+    def shows_seamed(self, positions: np.ndarray) -> bool:
+        """Whether a frame's positions (n, 3) put every eliminated vertex on its survivor: the frame
+        was written after the last merge, and seamed_triangles() is its surface."""
+        return bool(np.array_equal(positions, positions[self.survivor]))
+
     def field_size(self, name: str) -> int:
         """Values per frame of a field: one per vertex, per triangle, or one for the frame."""
         loc = self.fields[name]

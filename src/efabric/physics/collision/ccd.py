@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_on_triangle, coplanar_times
+from efabric.physics.collision.geometry import coplanar_times, earliest_contact
 from efabric.physics.collision.self_kernels import segment_closest
 
 NO_EVENT = 2.0  # the time reported for a pair that does not meet during the motion
@@ -32,26 +32,16 @@ def _point_triangle(p0, p1, a0, a1, b0, b1, c0, c1, roots, tol):
     and the point's speed towards the triangle's plane then (per unit of t)."""
     best, speed = NO_EVENT, 0.0
     for side in range(2):
-        # the cubic's roots where the point enters the plane from the front, then from the back
+        # the point entering the plane from the front, then (corners b, c swapped) from the back
         if side == 0:
-            m = coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, roots)
+            t, wa, wb, wc = earliest_contact(p0, p1, a0, a1, b0, b1, c0, c1, best, roots, tol)
         else:
-            m = coplanar_times(p0, p1, a0, a1, c0, c1, b0, b1, roots)
-        for r in range(m):
-            t = roots[r]
-            if t >= best:
-                break
-            p = p0 + t * (p1 - p0)
+            t, wa, wc, wb = earliest_contact(p0, p1, a0, a1, c0, c1, b0, b1, best, roots, tol)
+        if t >= 0.0:
+            best = t
             a = a0 + t * (a1 - a0)
-            b = b0 + t * (b1 - b0)
-            c = c0 + t * (c1 - c0)
-            wa, wb, wc = closest_on_triangle(p, a, b, c)
-            q = wa * a + wb * b + wc * c
-            if ((p - q) ** 2).sum() <= tol * tol:
-                best = t
-                rel = (p1 - p0) - wa * (a1 - a0) - wb * (b1 - b0) - wc * (c1 - c0)
-                speed = _normal_speed(np.cross(b - a, c - a), rel)
-                break
+            rel = (p1 - p0) - wa * (a1 - a0) - wb * (b1 - b0) - wc * (c1 - c0)
+            speed = _normal_speed(np.cross(b0 + t * (b1 - b0) - a, c0 + t * (c1 - c0) - a), rel)
     return best, speed
 
 

@@ -167,14 +167,14 @@ def mesh_edges(triangles: np.ndarray) -> np.ndarray:
 
 
 def crossing_counts(x: np.ndarray, triangles: np.ndarray, body_vertices: np.ndarray,
-                    body_faces: np.ndarray) -> dict[str, int]:
+                    body_faces: np.ndarray, inside: bool = True) -> dict[str, int]:
     """What a user sees of a dressed state: cloth edges through body triangles, body edges through
-    cloth triangles, cloth edges through cloth triangles (neighbours included), cloth vertices
-    inside the body."""
+    cloth triangles, cloth edges through cloth triangles (neighbours included), and with `inside`
+    cloth vertices inside the body."""
     cloth_edges, body_edges = mesh_edges(triangles), mesh_edges(body_faces)
     return {
         "cloth_edges_crossing_body": len(edge_triangle_crossings(x, cloth_edges, body_vertices, body_faces)),
         "body_edges_crossing_cloth": len(edge_triangle_crossings(body_vertices, body_edges, x, triangles)),
         "cloth_edges_crossing_cloth": len(edge_triangle_crossings(x, cloth_edges, x, triangles, True)),
-        "cloth_vertices_inside_body": count_inside(x, body_vertices, body_faces),
+        **({"cloth_vertices_inside_body": count_inside(x, body_vertices, body_faces)} if inside else {}),
     }
