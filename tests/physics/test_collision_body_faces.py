@@ -74,3 +74,38 @@ def test_a_coarse_sheet_on_a_fine_sphere_is_not_pierced_with_two_way_contact():
     del two_way["cloth_edges_crossing_cloth"]
     assert two_way == {"cloth_edges_crossing_body": 0, "body_edges_crossing_cloth": 0,
                        "cloth_vertices_inside_body": 0}
+
+
+def test_a_term_for_another_cloth_acts_as_one_built_for_it():
+    # after a merge the dressing rebuilds its model and keeps what it built from the still body
+    from efabric.physics.collision.body_edges import BodyEdgeRepulsion
+
+    s = trimesh.creation.icosphere(subdivisions=1, radius=0.08)  # faces 20 degrees apart: ridges
+    bv, bf = np.array(s.vertices), np.array(s.faces)
+    v2, tris = rectangle_mesh(0.1, 0.1, 3, 3)
+    x = np.column_stack([v2 - 0.05, np.full(len(v2), 0.065)])  # through the sphere's top
+    other = tris[::-1, ::-1].copy()  # the same sheet, its triangles listed and wound the other way
+    mass = np.linspace(1e-3, 2e-3, len(x))
+    for cls in (BodyFaceRepulsion, BodyEdgeRepulsion):
+        first = cls(bv, bf, tris, np.full(len(x), 1e-3), THICK)
+        shared, fresh = first.for_cloth(other, mass), cls(bv, bf, other, mass, THICK)
+        for term in (first, shared, fresh):
+            term.begin_step(x, 0 * x, 0.01, None)
+        a, b = shared.evaluate(x, 0 * x, 0.0, True), fresh.evaluate(x, 0 * x, 0.0, True)
+        assert b.energy > 0 and shared.stiffness == fresh.stiffness != first.stiffness
+        np.testing.assert_array_equal(a.forces, b.forces)
+        assert (a.dfdx != b.dfdx).nnz == 0
+        assert np.array_equal(first.elements, cls.cloth_elements(tris))  # the first is left as it was
+
+
+def test_a_body_collider_for_another_cloth_starts_with_no_belt_or_seam():
+    bv, bf = _sphere()
+    first = BodyCollider(bv, bf, thickness=THICK)
+    first.mark_sticky(np.array([0, 3]))
+    first.mark_seam(np.array([1]))
+    second = first.for_cloth(np.array([True, False]))
+    assert len(second.sticky) == 0 and len(second.seam) == 0 and second._hash is first._hash
+    second.mark_sticky(np.array([1]))
+    assert first.sticky.tolist() == [True, False, False, True] and second.sticky.tolist() == [False, True]
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2]])  # the first point inside the sphere
+    assert np.array_equal(second.project_out(x)[0], first.project_out(x)[0])

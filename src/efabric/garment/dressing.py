@@ -84,6 +84,7 @@ class DressingSimulation(Simulation):
         self.draping = not self._joining_at(0.0)
         self._worst_gap: float | None = None
         self._released = False
+        self.body: BodyCollider | None = None  # built once with the body's other terms (_build)
         super().__init__(None, cloth.model.state(cloth.positions))
         self._build()
         # placement may leave points in the body (bands shorter than the fitted ellipse)
@@ -104,10 +105,18 @@ class DressingSimulation(Simulation):
         if len(self.pairs):
             forces.append(SeamSprings(model.n_vertices, self.pairs, s.seams.stiffness, s.seams.damping,
                                       s.seams.reach))
-        faces = BodyFaceRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
-                                  s.collision.thickness)
-        ridges = BodyEdgeRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
-                                   s.collision.thickness)
+        if self.body is None:  # the first build: the still body's terms, shared by every rebuild
+            faces = BodyFaceRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
+                                      s.collision.thickness)
+            ridges = BodyEdgeRepulsion(self.body_vertices, self.body_faces, model.triangles, model.mass,
+                                       s.collision.thickness)
+            body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
+                                s.collision.friction, fixed=model.fixed, gravity=s.loads.gravity)
+        else:
+            faces = self.faces.for_cloth(model.triangles, model.mass)
+            ridges = self.ridges.for_cloth(model.triangles, model.mass)
+            body = self.body.for_cloth(model.fixed)
+        self.faces, self.ridges = faces, ridges
         forces += [faces, ridges]
         handlers = [faces, ridges]
         self.layers = None
@@ -123,8 +132,6 @@ class DressingSimulation(Simulation):
         self.solver = self.solver_class(model, timed, newton_tol=s.simulation.precision,
                                         max_newton=s.simulation.newton_iterations, strict=False,
                                         linear_solver=s.simulation.linear_solver)
-        body = BodyCollider(self.body_vertices, self.body_faces, s.collision.thickness,
-                            s.collision.friction, fixed=model.fixed, gravity=s.loads.gravity)
         if len(self.pairs):
             body.mark_seam(np.unique(self.pairs))
         if len(self.belt) and self.draping:

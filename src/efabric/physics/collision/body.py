@@ -4,6 +4,8 @@ made robust with a thickness band, continuous collision detection and Coulomb fr
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from efabric.physics.collision.body_kernels import nearest_surface, swept_contact
@@ -40,11 +42,26 @@ class BodyCollider:
         self.thickness = float(thickness)
         self.friction = float(friction)
         self.gravity = np.asarray(gravity, dtype=float)
-        self._fixed = None if fixed is None else np.asarray(fixed, dtype=bool)
         self._next: np.ndarray | None = None
         self._set_body(np.asarray(vertices, dtype=float))
+        self._set_cloth(fixed)
+
+    def for_cloth(self, fixed: np.ndarray | None = None) -> BodyCollider:
+        """A collider for another cloth (a model rebuilt after a merge) sharing this one's body
+        (its normals and hash), with no seam, belt or stuck vertices yet."""
+        new = copy.copy(self)
+        new._set_cloth(fixed)
+        return new
+
+    def _set_cloth(self, fixed: np.ndarray | None) -> None:
+        self._fixed = None if fixed is None else np.asarray(fixed, dtype=bool)
         self._size = 0
+        self.seam = np.zeros(0, dtype=bool)
+        self.sticky = np.zeros(0, dtype=bool)
+        self.stuck_tri = np.zeros(0, dtype=np.int64)
+        self.stuck_bary = np.zeros((0, 3))
         self._began_inside = np.zeros(0, dtype=np.int64)
+        self.__dict__.pop("_locked", None)  # the last step's, over the other cloth's vertices
         self.stats = {"ccd_hits": 0, "pushed_out": 0, "contacts": 0}
 
     # -- configuration -------------------------------------------------------------------------
@@ -195,11 +212,10 @@ class BodyCollider:
         if n <= self._size:
             return
         grow = n - self._size
-        self.seam = np.concatenate([getattr(self, "seam", np.zeros(0, bool)), np.zeros(grow, bool)])
-        self.sticky = np.concatenate([getattr(self, "sticky", np.zeros(0, bool)), np.zeros(grow, bool)])
-        self.stuck_tri = np.concatenate([getattr(self, "stuck_tri", np.zeros(0, np.int64)),
-                                         np.full(grow, -1, np.int64)])
-        self.stuck_bary = np.concatenate([getattr(self, "stuck_bary", np.zeros((0, 3))), np.zeros((grow, 3))])
+        self.seam = np.concatenate([self.seam, np.zeros(grow, bool)])
+        self.sticky = np.concatenate([self.sticky, np.zeros(grow, bool)])
+        self.stuck_tri = np.concatenate([self.stuck_tri, np.full(grow, -1, np.int64)])
+        self.stuck_bary = np.concatenate([self.stuck_bary, np.zeros((grow, 3))])
         self._size = n
 
     def _nearest(self, x, active, body, normals, radius):

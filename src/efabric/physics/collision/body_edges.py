@@ -73,20 +73,26 @@ class BodyEdgeRepulsion(FrozenPlanePenalty):
 
     def __init__(self, body_vertices: np.ndarray, body_faces: np.ndarray, triangles: np.ndarray,
                  mass: np.ndarray, thickness: float = 4e-3, stiffness: float | None = None):
-        super().__init__(mesh_edges(triangles), mass, thickness, stiffness)
+        super().__init__(self.cloth_elements(triangles), mass, thickness, stiffness)
         self.body = np.ascontiguousarray(body_vertices, dtype=float)
         faces = np.asarray(body_faces, dtype=np.int64)
         edges = mesh_edges(faces)
         normals, ridge = _ridges(self.body, faces, edges)
         self.body_edges = np.ascontiguousarray(edges[ridge])
         self.ridge_normals = np.ascontiguousarray(normals[ridge])
-        self.edges = self.elements
         ends = self.body[self.body_edges]
         self._hash = SpatialHash(ends.min(axis=1), ends.max(axis=1), cell=max(10.0 * self.thickness, 1e-3))
 
+    cloth_elements = staticmethod(mesh_edges)
+
+    @property
+    def edges(self) -> np.ndarray:
+        """The cloth's edges (e, 2)."""
+        return self.elements
+
     def _find(self, x: np.ndarray):
         h = self._hash
-        ridge, s = _nearest_ridges(np.ascontiguousarray(x, dtype=float), self.edges, self.body,
+        ridge, s = _nearest_ridges(np.ascontiguousarray(x, dtype=float), self.elements, self.body,
                                    self.body_edges, self.ridge_normals, h.lo, h.hi, h.cell, h.start,
                                    h.items, DEPTH * self.thickness, self.thickness)
         hit = np.flatnonzero(ridge >= 0)

@@ -70,14 +70,13 @@ class BodyFaceRepulsion(FrozenPlanePenalty):
         super().__init__(triangles, mass, thickness, stiffness)
         self.body = np.ascontiguousarray(body_vertices, dtype=float)
         self.normals = np.ascontiguousarray(mesh_normals(self.body, np.asarray(body_faces, np.int64))[2])
-        self.tris = self.elements
         self._hash = SpatialHash(self.body, self.body, cell=max(10.0 * self.thickness, 1e-3))
 
     def _find(self, x: np.ndarray):
         h = self._hash
-        tri, gap, w = _lowest_hits(self.body, self.normals, np.ascontiguousarray(x, dtype=float), self.tris,
-                                   h.lo, h.hi, h.cell, h.start, h.items, SEARCH * self.thickness,
-                                   DEPTH * self.thickness)
+        tri, gap, w = _lowest_hits(self.body, self.normals, np.ascontiguousarray(x, dtype=float),
+                                   self.elements, h.lo, h.hi, h.cell, h.start, h.items,
+                                   SEARCH * self.thickness, DEPTH * self.thickness)
         hit = np.flatnonzero(tri >= 0)
         n = self.normals[hit]
         return tri[hit], w[hit], n, np.einsum("ij,ij->i", self.body[hit], n)

@@ -4,6 +4,8 @@ its pairs found at the start of each step and held over it (FrozenPlanePenalty).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from efabric.physics.constraints import VertexConstraints
@@ -42,14 +44,32 @@ class FrozenPlanePenalty:
     weights per thickness."""
 
     def __init__(self, elements: np.ndarray, mass: np.ndarray, thickness: float, stiffness: float | None):
+        self.thickness = float(thickness)
+        self.given_stiffness = stiffness
+        self._set_cloth(elements, mass)
+
+    def _set_cloth(self, elements: np.ndarray, mass: np.ndarray) -> None:
         self.elements = np.ascontiguousarray(elements, dtype=np.int64)
         self.n = len(mass)
-        self.thickness = float(thickness)
         mean = float(np.mean(mass))
-        self.stiffness = 1000.0 * mean * 9.81 / thickness if stiffness is None else float(stiffness)
+        given = self.given_stiffness
+        self.stiffness = 1000.0 * mean * 9.81 / self.thickness if given is None else float(given)
         self._pattern = BlockPattern(self.elements, self.n)  # a pair couples its element's vertices
         self._pairs = None
         self.stats = {"pairs": 0}
+
+    @staticmethod
+    def cloth_elements(triangles: np.ndarray) -> np.ndarray:
+        """The elements of a cloth with these triangles that the term acts on."""
+        return triangles
+
+    def for_cloth(self, triangles: np.ndarray, mass: np.ndarray) -> FrozenPlanePenalty:
+        """The same term for another cloth (a model rebuilt after a merge), sharing everything
+        built from the still body (normals, ridges, hashes: a tenth of a second per rebuild on
+        the default avatar)."""
+        new = copy.copy(self)
+        new._set_cloth(self.cloth_elements(triangles), mass)
+        return new
 
     def _find(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
