@@ -253,7 +253,7 @@ def test_suggest_writes_an_editable_seam_file_and_add_from_reads_it(tmp_path, ca
     code, out, _ = run(capsys, "seam", "suggest", folder, "--json")
     left = json.loads(out)["suggestions"]
     assert [(s["name"], s["a"], s["b"]) for s in left] == [
-        ("shoulder2", "dress_front:98-104", "dress_back:83-77:rev")]
+        ("shoulder2", "dress_front:98-104", "dress_back:82-76:rev")]
     code, out, _ = run(capsys, "seam", "suggest", folder, "--add")
     assert code == 0 and "added to the project" in out
     assert len(load_project(folder).seams) == 4

@@ -35,7 +35,10 @@ class Measurements:
     neck_width: float = 0.16  # between the two neck points
     shoulder_length: float = 0.12  # neck point to shoulder tip
     shoulder_slope_deg: float = 20.0
-    armhole_depth: float = 0.21  # neck point to underarm, vertically
+    # neck point to underarm, vertically: the default avatar's armpit is 19.3 cm under its neck
+    # point, and a sleeveless armhole sits 3-4 cm below the armpit (at 21 cm the underarm corners
+    # lay in the arm root, and the side seams closed through it: docs/dressing.md)
+    armhole_depth: float = 0.24
     front_neck_depth: float = 0.08
     back_neck_depth: float = 0.02
     # ease for cloth resting 4 mm off the skin: 2 pi 4 mm = 2.5 cm of girth already
