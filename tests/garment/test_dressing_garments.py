@@ -104,12 +104,15 @@ def test_garmentcode_dress_on_a_garmentcode_body_meets_the_demo_checks(real_data
 
 
 @pytest.mark.slow
-def test_the_demo_ends_without_a_single_crossing_and_exits_0(tmp_path, capsys):
-    # `efabric demo` as `make demo` runs it: the skirt over the default 18 s (6 cm); two-way contact
-    # keeps the body's vertices off the cloth's triangles as well as the cloth's vertices off the
-    # body (docs/dressing.md, crossings), so the final checks pass and the exit status is 0
-    assert run(["demo", "-o", str(tmp_path), "--json"]) == 0
+@pytest.mark.parametrize("garment", ["skirt", "dress"])
+def test_the_demo_ends_without_a_single_crossing_and_exits_0(garment, tmp_path, capsys):
+    # `efabric demo` as `make demo` runs it (the skirt) and with --garment dress, over the default
+    # 18 s (6 cm); two-way contact keeps the body's vertices off the cloth's triangles as well as the
+    # cloth's vertices off the body, the crossing guard keeps every step from crossing, and the
+    # dress's underarms lie below the arms (docs/dressing.md), so the checks pass and the exit is 0
+    assert run(["demo", "--garment", garment, "-o", str(tmp_path), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
+    assert summary["crossing_guard"]["unresolved"] == 0
     assert summary["simulated_seconds"] == pytest.approx(18.0)
     assert summary["largest_seam_gap_m"] < 1e-3 and summary["failed_checks"] == []
     kinds = ("cloth_edges_crossing_body", "body_edges_crossing_cloth", "cloth_edges_crossing_cloth",
