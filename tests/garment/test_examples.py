@@ -46,7 +46,8 @@ def test_example_dresses_without_a_crossing(path, shared, tmp_path):
         if topo.shows_seamed(x):
             counts = crossing_counts(x, tris, avatar.vertices, avatar.faces, inside=False)
             clean.append((reader.time(k), not any(counts.values()), counts))
-    first = next(i for i, (_, ok, _) in enumerate(clean) if ok)
+    first = next((i for i, (_, ok, _) in enumerate(clean) if ok), None)
+    assert first is not None, [(t, c) for t, _, c in clean]  # some frame after the last merge is clean
     # a merge may leave crossings for the untangling; once free of them, the cloth stays free
     assert all(ok for _, ok, _ in clean[first:]), [(t, c) for t, ok, c in clean[first:] if not ok]
     assert len(clean) - first >= 15

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import coplanar_times, earliest_contact
-from efabric.physics.collision.self_kernels import segment_closest
+from efabric.physics.collision.geometry import earliest_contact
+from efabric.physics.collision.self_kernels import earliest_edge_contact
 
 NO_EVENT = 2.0  # the time reported for a pair that does not meet during the motion
 
@@ -49,28 +49,12 @@ def _point_triangle(p0, p1, a0, a1, b0, b1, c0, c1, roots, tol):
 def _edge_edge(a0, a1, b0, b1, c0, c1, d0, d1, roots, tol):
     """Earliest t in [0, 1] at which segments a(t) b(t) and c(t) d(t) meet, else NO_EVENT, and
     their speed towards each other across both then (per unit of t)."""
-    best, speed = NO_EVENT, 0.0
-    for side in range(2):
-        if side == 0:
-            m = coplanar_times(d0, d1, a0, a1, b0, b1, c0, c1, roots)
-        else:
-            m = coplanar_times(d0, d1, a0, a1, c0, c1, b0, b1, roots)
-        for r in range(m):
-            t = roots[r]
-            if t >= best:
-                break
-            a = a0 + t * (a1 - a0)
-            b = b0 + t * (b1 - b0)
-            c = c0 + t * (c1 - c0)
-            d = d0 + t * (d1 - d0)
-            s, u = segment_closest(a, b, c, d)
-            gap = (a + s * (b - a)) - (c + u * (d - c))
-            if gap @ gap <= tol * tol:
-                best = t
-                rel = ((1.0 - s) * (a1 - a0) + s * (b1 - b0)) - ((1.0 - u) * (c1 - c0) + u * (d1 - d0))
-                speed = _normal_speed(np.cross(b - a, d - c), rel)
-                break
-    return best, speed
+    t, s, u = earliest_edge_contact(a0, a1, b0, b1, c0, c1, d0, d1, NO_EVENT, roots, tol)
+    if t < 0.0:
+        return NO_EVENT, 0.0
+    rel = ((1.0 - s) * (a1 - a0) + s * (b1 - b0)) - ((1.0 - u) * (c1 - c0) + u * (d1 - d0))
+    a, c = a0 + t * (a1 - a0), c0 + t * (c1 - c0)
+    return t, _normal_speed(np.cross(b0 + t * (b1 - b0) - a, d0 + t * (d1 - d0) - c), rel)
 
 
 @njit(cache=True)

@@ -228,12 +228,12 @@ class CrossingGuard:
         body[tris[self.still.crossed_triangles(x0, tris)].ravel()] = True
         cloth = np.zeros(self.n, dtype=bool)
         if self.layers is not None:
-            c = edge_triangle_crossings(x0, edges, x0, self.tris, same_mesh=True)
-            cloth[edges[c[:, 0]].ravel()] = True
-            cloth[self.tris[c[:, 1]].ravel()] = True
-            d = edge_triangle_crossings(x0, self.edges, x0, tris, same_mesh=True)
-            cloth[self.edges[d[:, 0]].ravel()] = True
-            cloth[tris[d[:, 1]].ravel()] = True
+            # near edges through any triangle, and (unless all are near) any edge through near ones
+            tests = [(edges, self.tris)] if near.all() else [(edges, self.tris), (self.edges, tris)]
+            for e, t in tests:
+                c = edge_triangle_crossings(x0, e, x0, t, same_mesh=True)
+                cloth[e[c[:, 0]].ravel()] = True
+                cloth[t[c[:, 1]].ravel()] = True
         return body, cloth
 
 

@@ -176,6 +176,33 @@ def segment_closest(p0, p1, q0, q1):
 
 
 @njit(cache=True)
+def earliest_edge_contact(a0, a1, b0, b1, c0, c1, d0, d1, before, roots, tol):
+    """First time t < `before` at which the moving segments a b and c d are coplanar (from either
+    side) with their closest points within tol; returns (t, s, u), t = -1 if none. `roots` is
+    scratch (3,)."""
+    best, bs, bu = before, 0.0, 0.0
+    for flip in range(2):
+        if flip == 0:
+            m = coplanar_times(d0, d1, a0, a1, b0, b1, c0, c1, roots)
+        else:
+            m = coplanar_times(d0, d1, a0, a1, c0, c1, b0, b1, roots)
+        for r in range(m):
+            t = roots[r]
+            if t >= best:
+                break
+            a = a0 + t * (a1 - a0)
+            b = b0 + t * (b1 - b0)
+            c = c0 + t * (c1 - c0)
+            d = d0 + t * (d1 - d0)
+            s, u = segment_closest(a, b, c, d)
+            gap = (a + s * (b - a)) - (c + u * (d - c))
+            if gap @ gap <= tol * tol:
+                best, bs, bu = t, s, u
+                break
+    return (best if best < before else -1.0), bs, bu
+
+
+@njit(cache=True)
 def _edge_pair_lists():
     """Empty typed lists for edge pairs and their parameters (numba must see an element type)."""
     first, second, ss, uu = [0], [0], [0.0], [0.0]
@@ -199,24 +226,9 @@ def ee_ccd(x0, x1, edges, e1, e2, tol):
         ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
         if _apart(x0, x1, (ia, ib), (ic, id_), tol):
             continue
-        best, bs, bu = 2.0, 0.0, 0.0
-        for flip in range(2):
-            jb, jc = (ib, ic) if flip == 0 else (ic, ib)
-            m = coplanar_times(x0[id_], x1[id_], x0[ia], x1[ia], x0[jb], x1[jb], x0[jc], x1[jc], roots)
-            for r in range(m):
-                t = roots[r]
-                if t >= best:
-                    break
-                a = x0[ia] + t * (x1[ia] - x0[ia])
-                b = x0[ib] + t * (x1[ib] - x0[ib])
-                c = x0[ic] + t * (x1[ic] - x0[ic])
-                d = x0[id_] + t * (x1[id_] - x0[id_])
-                s, u = segment_closest(a, b, c, d)
-                gap = (a + s * (b - a)) - (c + u * (d - c))
-                if gap @ gap <= tol * tol:
-                    best, bs, bu = t, s, u
-                    break
-        if best <= 1.0:
+        best, bs, bu = earliest_edge_contact(x0[ia], x1[ia], x0[ib], x1[ib], x0[ic], x1[ic], x0[id_],
+                                             x1[id_], 2.0, roots, tol)
+        if best >= 0.0:
             first.append(e1[k])
             second.append(e2[k])
             ss.append(bs)
