@@ -185,6 +185,30 @@ def test_coplanar_times_find_every_front_to_back_crossing():
         assert np.allclose(out[:found], entries, atol=1e-4)
 
 
+def test_may_become_coplanar_rejects_only_pairs_that_never_meet_the_plane():
+    from efabric.physics.collision.geometry import coplanar_times, may_become_coplanar
+
+    out = np.empty(3)
+    t = np.linspace(0.0, 1.0, 4001)
+    rejected = 0
+    for k in range(600):
+        # points near one plane and moving little, as in a step, and now and then a grazing case
+        x0 = RNG.normal(size=(4, 3)) * [1.0, 1.0, 0.05]
+        x1 = x0 + RNG.normal(scale=0.05 if k % 3 else 0.005, size=(4, 3))
+        ends = [(x0[j], x1[j]) for j in range(4)]
+        p, a, b, c = (u0[None] + t[:, None] * (u1 - u0)[None] for u0, u1 in ends)
+        f = np.einsum("ij,ij->i", np.cross(b - a, c - a), p - a)
+        may = may_become_coplanar(x0, x1, 0, x0, x1, 1, x0, x1, 2, x0, x1, 3)
+        if np.any(np.sign(f[:-1]) != np.sign(f[1:])):
+            assert may  # a sign change of the triple product is never rejected
+        if not may:
+            rejected += 1
+            front = coplanar_times(x0[0], x1[0], x0[1], x1[1], x0[2], x1[2], x0[3], x1[3], out)
+            back = coplanar_times(x0[0], x1[0], x0[1], x1[1], x0[3], x1[3], x0[2], x1[2], out)
+            assert front == back == 0 and (np.all(f > 0) or np.all(f < 0))
+    assert rejected > 300  # and it is a filter: most such pairs never reach the plane
+
+
 def crumpled_sheet(cells=9):
     """A sheet folded over itself with random motions: many overlapping boxes far apart on the mesh."""
     p2, tris = rectangle_mesh(1.0, 1.0, cells, cells)

@@ -10,7 +10,7 @@ from numba import njit
 from efabric.physics.collision.checks import mesh_edges
 from efabric.physics.collision.geometry import mesh_normals
 from efabric.physics.collision.penalty import FrozenPlanePenalty
-from efabric.physics.collision.self_kernels import segment_closest
+from efabric.physics.collision.self_kernels import segment_params
 from efabric.physics.collision.spatial_hash import SpatialHash, query_box
 
 DEPTH = 2.5  # thicknesses below a ridge at which a cloth edge is still caught
@@ -22,7 +22,8 @@ RIDGE = np.cos(np.radians(10.0))  # a convex body edge whose faces' normals diff
 def _nearest_ridges(x, cloth_edges, body, body_edges, ridge_n, lo, hi, cell, start, items, below, side):
     """For each cloth edge: the nearest ridge whose closest points to it are interior to both, the
     cloth's point within `side` of the ridge's normal line and under the ridge, by at most `below`
-    along that normal (-1 if none), with the cloth edge's parameter s there."""
+    along that normal (-1 if none), with the cloth edge's parameter s there. In scalars: a
+    temporary vector costs numba a heap operation, and this runs for every candidate pair."""
     m = cloth_edges.shape[0]
     ridge = np.full(m, -1, dtype=np.int64)
     nearest = np.full(m, np.inf)
@@ -32,29 +33,35 @@ def _nearest_ridges(x, cloth_edges, body, body_edges, ridge_n, lo, hi, cell, sta
     qlo, qhi = np.empty(3), np.empty(3)
     reach = below + side
     for k in range(m):
-        p0, p1 = x[cloth_edges[k, 0]], x[cloth_edges[k, 1]]
+        i0, i1 = cloth_edges[k, 0], cloth_edges[k, 1]
         for d in range(3):
-            qlo[d] = min(p0[d], p1[d]) - reach
-            qhi[d] = max(p0[d], p1[d]) + reach
+            qlo[d] = min(x[i0, d], x[i1, d]) - reach
+            qhi[d] = max(x[i0, d], x[i1, d]) + reach
         found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, k, buf)
-        dp = p1 - p0
+        px, py, pz = x[i0, 0], x[i0, 1], x[i0, 2]
+        dpx, dpy, dpz = x[i1, 0] - px, x[i1, 1] - py, x[i1, 2] - pz
+        a = dpx * dpx + dpy * dpy + dpz * dpz
         for j in range(found):
             e = buf[j]
-            q0, q1 = body[body_edges[e, 0]], body[body_edges[e, 1]]
-            dq = q1 - q0
-            c = np.cross(dp, dq)
-            if c @ c <= (PARALLEL * PARALLEL) * (dp @ dp) * (dq @ dq):
+            j0, j1 = body_edges[e, 0], body_edges[e, 1]
+            qx, qy, qz = body[j0, 0], body[j0, 1], body[j0, 2]
+            dqx, dqy, dqz = body[j1, 0] - qx, body[j1, 1] - qy, body[j1, 2] - qz
+            cx, cy, cz = dpy * dqz - dpz * dqy, dpz * dqx - dpx * dqz, dpx * dqy - dpy * dqx
+            ee = dqx * dqx + dqy * dqy + dqz * dqz
+            if cx * cx + cy * cy + cz * cz <= (PARALLEL * PARALLEL) * a * ee:
                 continue
-            s, u = segment_closest(p0, p1, q0, q1)
+            rx, ry, rz = px - qx, py - qy, pz - qz
+            s, u = segment_params(a, dpx * dqx + dpy * dqy + dpz * dqz, dpx * rx + dpy * ry + dpz * rz,
+                                   ee, dqx * rx + dqy * ry + dqz * rz)
             if s <= 0.0 or s >= 1.0 or u <= 0.0 or u >= 1.0:
                 continue  # an end is nearest: the vertex-triangle terms hold it
-            offset = (p0 + s * dp) - (q0 + u * dq)
-            n = ridge_n[e]
-            g = offset @ n
-            lateral = offset - g * n
-            if lateral @ lateral > side * side or not -below <= g < 0.0:
+            ox, oy, oz = rx + s * dpx - u * dqx, ry + s * dpy - u * dqy, rz + s * dpz - u * dqz
+            nx, ny, nz = ridge_n[e, 0], ridge_n[e, 1], ridge_n[e, 2]
+            g = ox * nx + oy * ny + oz * nz
+            lx, ly, lz = ox - g * nx, oy - g * ny, oz - g * nz
+            if lx * lx + ly * ly + lz * lz > side * side or not -below <= g < 0.0:
                 continue
-            distance = offset @ offset
+            distance = ox * ox + oy * oy + oz * oz
             if distance < nearest[k]:
                 nearest[k] = distance
                 ridge[k] = e

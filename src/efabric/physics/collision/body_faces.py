@@ -18,7 +18,9 @@ DEPTH = 2.5  # thicknesses below a cloth triangle at which a body vertex is stil
 def _lowest_hits(bv, bn, x, tris, lo, hi, cell, start, items, above, below):
     """For each body vertex b: the cloth triangle its ray b + s n_b meets at the lowest s in
     [-below, above) (-1 if none), that s and the meeting point's weights. Each cloth triangle
-    queries the body vertices' hash (lo, hi: the vertices' points) over its box grown by the reach."""
+    queries the body vertices' hash (lo, hi: the vertices' points) over its box grown by the reach.
+    The ray test (Moller-Trumbore) is in scalars: a temporary vector costs numba a heap operation,
+    and this runs for every candidate pair."""
     nb, m = bv.shape[0], tris.shape[0]
     tri = np.full(nb, -1, dtype=np.int64)
     gap = np.full(nb, above)
@@ -28,30 +30,32 @@ def _lowest_hits(bv, bn, x, tris, lo, hi, cell, start, items, above, below):
     qlo, qhi = np.empty(3), np.empty(3)
     reach = max(above, below)
     for k in range(m):
-        a, b, c = x[tris[k, 0]], x[tris[k, 1]], x[tris[k, 2]]
+        ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
         for d in range(3):
-            qlo[d] = min(a[d], b[d], c[d]) - reach
-            qhi[d] = max(a[d], b[d], c[d]) + reach
+            qlo[d] = min(x[ia, d], x[ib, d], x[ic, d]) - reach
+            qhi[d] = max(x[ia, d], x[ib, d], x[ic, d]) + reach
         found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, k, buf)
-        e1, e2 = b - a, c - a
-        scale = 1e-12 * np.sqrt((e1 @ e1) * (e2 @ e2))
+        ax, ay, az = x[ia, 0], x[ia, 1], x[ia, 2]
+        e1x, e1y, e1z = x[ib, 0] - ax, x[ib, 1] - ay, x[ib, 2] - az
+        e2x, e2y, e2z = x[ic, 0] - ax, x[ic, 1] - ay, x[ic, 2] - az
+        scale = 1e-12 * np.sqrt((e1x * e1x + e1y * e1y + e1z * e1z) * (e2x * e2x + e2y * e2y + e2z * e2z))
         for j in range(found):
             i = buf[j]
-            p, n = bv[i], bn[i]
-            h = np.cross(n, e2)
-            det = e1 @ h
+            nx, ny, nz = bn[i, 0], bn[i, 1], bn[i, 2]
+            hx, hy, hz = ny * e2z - nz * e2y, nz * e2x - nx * e2z, nx * e2y - ny * e2x
+            det = e1x * hx + e1y * hy + e1z * hz
             if abs(det) <= scale:
                 continue
             inv = 1.0 / det
-            sv = p - a
-            u = (sv @ h) * inv
+            sx, sy, sz = bv[i, 0] - ax, bv[i, 1] - ay, bv[i, 2] - az
+            u = (sx * hx + sy * hy + sz * hz) * inv
             if u < 0.0 or u > 1.0:
                 continue
-            q = np.cross(sv, e1)
-            v = (n @ q) * inv
+            qx, qy, qz = sy * e1z - sz * e1y, sz * e1x - sx * e1z, sx * e1y - sy * e1x
+            v = (nx * qx + ny * qy + nz * qz) * inv
             if v < 0.0 or u + v > 1.0:
                 continue
-            s = (e2 @ q) * inv
+            s = (e2x * qx + e2y * qy + e2z * qz) * inv
             if -below <= s < gap[i]:
                 gap[i] = s
                 tri[i] = k

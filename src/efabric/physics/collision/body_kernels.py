@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_by_index, earliest_contact, pseudo_normal
+from efabric.physics.collision.geometry import (
+    closest_by_index,
+    earliest_contact,
+    may_become_coplanar,
+    pseudo_normal,
+)
 from efabric.physics.collision.spatial_hash import query_box
 
 
@@ -69,6 +74,8 @@ def swept_contact(x0, x1, active, V0, V1, tris, lo, hi, cell, start, items, tol)
         for j in range(found):
             k = buf[j]
             ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
+            if not may_become_coplanar(x0, x1, i, V0, V1, ia, V0, V1, ib, V0, V1, ic):
+                continue
             t, wa, wb, wc = earliest_contact(x0[i], x1[i], V0[ia], V1[ia], V0[ib], V1[ib], V0[ic],
                                              V1[ic], best, roots, tol)
             if t >= 0.0:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import earliest_contact
+from efabric.physics.collision.geometry import earliest_contact, may_become_coplanar
 from efabric.physics.collision.self_kernels import earliest_edge_contact
 
 NO_EVENT = 2.0  # the time reported for a pair that does not meet during the motion
@@ -70,6 +70,8 @@ def point_triangle_times(p0, p1, points, t0, t1, tris, cand_p, cand_t, check, to
             continue
         i = points[cand_p[k]]
         a, b, c = tris[cand_t[k], 0], tris[cand_t[k], 1], tris[cand_t[k], 2]
+        if not may_become_coplanar(p0, p1, i, t0, t1, a, t0, t1, b, t0, t1, c):
+            continue
         out[k], speed[k] = _point_triangle(p0[i], p1[i], t0[a], t1[a], t0[b], t1[b], t0[c], t1[c],
                                            roots, tol)
     return out, speed
@@ -87,5 +89,7 @@ def edge_edge_times(x0, x1, edges, y0, y1, other_edges, cand_e, cand_f, check, t
             continue
         a, b = edges[cand_e[k], 0], edges[cand_e[k], 1]
         c, d = other_edges[cand_f[k], 0], other_edges[cand_f[k], 1]
+        if not may_become_coplanar(y0, y1, d, x0, x1, a, x0, x1, b, y0, y1, c):
+            continue
         out[k], speed[k] = _edge_edge(x0[a], x1[a], x0[b], x1[b], y0[c], y1[c], y0[d], y1[d], roots, tol)
     return out, speed

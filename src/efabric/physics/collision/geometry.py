@@ -152,20 +152,17 @@ def _cubic(c0, c1, c2, c3, t):
 
 
 @njit(cache=True)
-def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
-    """Times t in [0, 1] (ascending, into `out`; returns how many) at which the point
-    p(t) enters the plane of triangle a(t) b(t) c(t) from its front side, all moving linearly.
-
-    The triple product ((b-a) x (c-a)) . (p-a) is a cubic in t (Provot 1997); its roots are
-    bracketed between the critical points and refined by bisection.
-    """
-    # scalar arithmetic: this runs for every candidate pair, array temporaries would dominate
-    ax, ay, az = b0[0] - a0[0], b0[1] - a0[1], b0[2] - a0[2]
-    bx, by, bz = c0[0] - a0[0], c0[1] - a0[1], c0[2] - a0[2]
-    cx, cy, cz = p0[0] - a0[0], p0[1] - a0[1], p0[2] - a0[2]
-    dax, day, daz = b1[0] - a1[0] - ax, b1[1] - a1[1] - ay, b1[2] - a1[2] - az
-    dbx, dby, dbz = c1[0] - a1[0] - bx, c1[1] - a1[1] - by, c1[2] - a1[2] - bz
-    dcx, dcy, dcz = p1[0] - a1[0] - cx, p1[1] - a1[1] - cy, p1[2] - a1[2] - cz
+def _triple_product_coefficients(p0x, p0y, p0z, p1x, p1y, p1z, a0x, a0y, a0z, a1x, a1y, a1z,
+                                 b0x, b0y, b0z, b1x, b1y, b1z, c0x, c0y, c0z, c1x, c1y, c1z):
+    """Coefficients (k0, k1, k2, k3) in t of ((b-a) x (c-a)) . (p-a), the points moving linearly
+    from *0 to *1 over t in [0, 1] (Provot 1997). Scalars: this runs for every candidate pair, and
+    a row view or temporary vector costs numba a heap operation."""
+    ax, ay, az = b0x - a0x, b0y - a0y, b0z - a0z
+    bx, by, bz = c0x - a0x, c0y - a0y, c0z - a0z
+    cx, cy, cz = p0x - a0x, p0y - a0y, p0z - a0z
+    dax, day, daz = b1x - a1x - ax, b1y - a1y - ay, b1z - a1z - az
+    dbx, dby, dbz = c1x - a1x - bx, c1y - a1y - by, c1z - a1z - bz
+    dcx, dcy, dcz = p1x - a1x - cx, p1y - a1y - cy, p1z - a1z - cz
     # A x B, dA x B + A x dB, dA x dB
     abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     mx = (day * bz - daz * by) + (ay * dbz - az * dby)
@@ -176,6 +173,49 @@ def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
     k1 = mx * cx + my * cy + mz * cz + abx * dcx + aby * dcy + abz * dcz
     k2 = ddx * cx + ddy * cy + ddz * cz + mx * dcx + my * dcy + mz * dcz
     k3 = ddx * dcx + ddy * dcy + ddz * dcz
+    return k0, k1, k2, k3
+
+
+@njit(cache=True)
+def _no_root(k0, k1, k2, k3):
+    """Is the cubic k0 + k1 t + k2 t^2 + k3 t^3 of one strict sign on [0, 1]? Its Bernstein
+    coefficients all are, by more than the rounding of evaluating it (so the root search could
+    not find a sign change either)."""
+    b1 = k0 + k1 / 3.0
+    b2 = b1 + (k1 + k2) / 3.0
+    b3 = k0 + k1 + k2 + k3
+    margin = 1e-14 * (abs(k0) + abs(k1) + abs(k2) + abs(k3))
+    lo = min(min(k0, b1), min(b2, b3))
+    hi = max(max(k0, b1), max(b2, b3))
+    return lo > margin or hi < -margin
+
+
+@njit(cache=True)
+def may_become_coplanar(P0, P1, ip, A0, A1, ia, B0, B1, ib, C0, C1, ic):
+    """Can point P[ip] enter the plane of triangle A[ia] B[ib] C[ic] from either side while each
+    moves linearly from X0[i] to X1[i]? False is exact (no sign change of the triple product):
+    the cheap by-index test that rejects most candidate pairs before `coplanar_times`."""
+    k0, k1, k2, k3 = _triple_product_coefficients(
+        P0[ip, 0], P0[ip, 1], P0[ip, 2], P1[ip, 0], P1[ip, 1], P1[ip, 2],
+        A0[ia, 0], A0[ia, 1], A0[ia, 2], A1[ia, 0], A1[ia, 1], A1[ia, 2],
+        B0[ib, 0], B0[ib, 1], B0[ib, 2], B1[ib, 0], B1[ib, 1], B1[ib, 2],
+        C0[ic, 0], C0[ic, 1], C0[ic, 2], C1[ic, 0], C1[ic, 1], C1[ic, 2])
+    return not _no_root(k0, k1, k2, k3)
+
+
+@njit(cache=True)
+def coplanar_times(p0, p1, a0, a1, b0, b1, c0, c1, out):
+    """Times t in [0, 1] (ascending, into `out`; returns how many) at which the point
+    p(t) enters the plane of triangle a(t) b(t) c(t) from its front side, all moving linearly.
+
+    The triple product ((b-a) x (c-a)) . (p-a) is a cubic in t (Provot 1997); its roots are
+    bracketed between the critical points and refined by bisection.
+    """
+    k0, k1, k2, k3 = _triple_product_coefficients(
+        p0[0], p0[1], p0[2], p1[0], p1[1], p1[2], a0[0], a0[1], a0[2], a1[0], a1[1], a1[2],
+        b0[0], b0[1], b0[2], b1[0], b1[1], b1[2], c0[0], c0[1], c0[2], c1[0], c1[1], c1[2])
+    if _no_root(k0, k1, k2, k3):
+        return 0
     # critical points in (0, 1) split [0, 1] into monotone pieces (c1 <= c2; 2.0 = none)
     c1, c2 = 2.0, 2.0
     qa, qb, qc = 3.0 * k3, 2.0 * k2, k1

@@ -44,6 +44,18 @@ class StillBody:
         self.vertex_hash = SpatialHash(self.vertices - self.tol, self.vertices + self.tol, cell)
         self.edge_hash = SpatialHash(*triangle_boxes(self.vertices, self.edges, self.tol), cell)
 
+    def sweep(self, x0: np.ndarray, x1: np.ndarray, tris: np.ndarray, edges: np.ndarray):
+        """Candidate pairs of a cloth's motion x0 -> x1 (its triangles and edges) with the body:
+        the index lists (cloth vertex, body triangle), (cloth triangle, body vertex) and (cloth
+        edge, body edge) whose boxes overlap (the cloth's swept, grown by tol), and each pair's
+        cloth vertices (k, 4; -1 pads) in that order."""
+        lo, hi = np.minimum(x0, x1) - self.tol, np.maximum(x0, x1) + self.tol
+        vf = self.tri_hash.pairs(lo, hi)
+        fv = self.vertex_hash.pairs(lo[tris].min(axis=1), hi[tris].max(axis=1))
+        ee = self.edge_hash.pairs(lo[edges].min(axis=1), hi[edges].max(axis=1))
+        members = np.concatenate([_rows([vf[0]]), _rows(list(tris[fv[0]].T)), _rows(list(edges[ee[0]].T))])
+        return members, [vf, fv, ee]
+
     def crossing_edges(self, x: np.ndarray, edges: np.ndarray) -> np.ndarray:
         """Mask (e,) of the edges (e, 2) of points x that pierce a body triangle."""
         lo, hi = triangle_boxes(x, edges, self.tol)
@@ -170,37 +182,21 @@ class CrossingGuard:
     def _pairs(self, x0: np.ndarray, x1: np.ndarray):
         """Candidate pairs of the motion x0 -> x1: their cloth vertices (k, 4; -1 pads), kind
         (0 body, 1 self) and the index lists per test, in the order _times reads them."""
-        lo = np.minimum(x0, x1) - self.tol
-        hi = np.maximum(x0, x1) + self.tol
-        tlo, thi = lo[self.tris].min(axis=1), hi[self.tris].max(axis=1)
-        elo, ehi = lo[self.edges].min(axis=1), hi[self.edges].max(axis=1)
-        vf = self.still.tri_hash.pairs(lo, hi)
-        fv = self.still.vertex_hash.pairs(tlo, thi)
-        ee = self.still.edge_hash.pairs(elo, ehi)
-        pad = np.full((0, 4), -1, dtype=np.int64)
-
-        def rows(cols):
-            out = np.full((len(cols[0]), 4), -1, dtype=np.int64)
-            for j, c in enumerate(cols):
-                out[:, j] = c
-            return out
-
-        blocks = [rows([vf[0]]), rows(list(self.tris[fv[0]].T)), rows(list(self.edges[ee[0]].T))]
-        kinds = [np.zeros(len(b), dtype=np.int8) for b in blocks]
-        cands = [vf, fv, ee]
+        body_members, cands = self.still.sweep(x0, x1, self.tris, self.edges)
+        blocks = [body_members]
         if self.layers is not None:
             c = self.layers.candidates(x0, x1, self.tol)
             svt = (c.vt_vertex, c.vt_triangle)
             see = (c.ee_first, c.ee_second)
-            blocks += [rows([svt[0], *self.tris[svt[1]].T]),
-                       rows([*self.edges[see[0]].T, *self.edges[see[1]].T])]
+            blocks += [_rows([svt[0], *self.tris[svt[1]].T]),
+                       _rows([*self.edges[see[0]].T, *self.edges[see[1]].T])]
             cands += [svt, see]
         else:
             empty = np.zeros(0, dtype=np.int64)
             cands += [(empty, empty), (empty, empty)]
-            blocks += [pad, pad]
-        kinds += [np.ones(len(b), dtype=np.int8) for b in blocks[3:]]
-        return np.concatenate(blocks), np.concatenate(kinds), cands
+        kinds = np.ones(sum(len(m) for m in blocks), dtype=np.int8)
+        kinds[: len(body_members)] = 0
+        return np.concatenate(blocks), kinds, cands
 
     def _start_crossings(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (n,) of cloth elements crossing the body, and of cloth elements crossing cloth
@@ -237,6 +233,16 @@ class CrossingGuard:
         return body, cloth
 
 
+def _rows(cols: list) -> np.ndarray:
+    """Index columns (each (k,)) as the rows (k, 4) of a pair's vertices, -1 padded."""
+    out = np.full((len(cols[0]), 4), -1, dtype=np.int64)
+    for j, c in enumerate(cols):
+        out[:, j] = c
+    return out
+
+
 def _touches(mask: np.ndarray, members: np.ndarray) -> np.ndarray:
     """Rows of members (k, 4; -1 pads) with a vertex in mask (n,)."""
+    if not mask.any():
+        return np.zeros(len(members), dtype=bool)
     return (mask[np.maximum(members, 0)] & (members >= 0)).any(axis=1)

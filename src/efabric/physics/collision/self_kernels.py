@@ -6,7 +6,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from efabric.physics.collision.geometry import closest_by_index, coplanar_times, earliest_contact
+from efabric.physics.collision.geometry import (
+    closest_by_index,
+    coplanar_times,
+    earliest_contact,
+    may_become_coplanar,
+)
 
 
 @njit(cache=True)
@@ -100,7 +105,8 @@ def vf_ccd(x0, x1, tris, cand_v, cand_t, tol):
         for r in range(q, end):
             k = cand_t[r]
             ia, ib, ic = tris[k, 0], tris[k, 1], tris[k, 2]
-            if _apart(x0, x1, (i,), (ia, ib, ic), tol):
+            if _apart(x0, x1, (i,), (ia, ib, ic), tol) or not may_become_coplanar(
+                    x0, x1, i, x0, x1, ia, x0, x1, ib, x0, x1, ic):
                 continue
             for flip in range(2):
                 jb, jc = (ib, ic) if flip == 0 else (ic, ib)
@@ -144,7 +150,7 @@ def apply_impulses(v, inv_mass, idx, coef, n, target):
 
 
 @njit(cache=True)
-def _closest_params(a, b, c, e, f):
+def segment_params(a, b, c, e, f):
     """Segment parameters (s, u) in [0, 1] of the closest points from the dot products
     a = d1.d1, b = d1.d2, c = d1.r, e = d2.d2, f = d2.r (d1, d2 the segments, r = p0 - q0;
     Ericson 5.1.9)."""
@@ -172,7 +178,7 @@ def segment_closest(p0, p1, q0, q1):
     d1 = p1 - p0
     d2 = q1 - q0
     r = p0 - q0
-    return _closest_params(d1 @ d1, d1 @ d2, d1 @ r, d2 @ d2, d2 @ r)
+    return segment_params(d1 @ d1, d1 @ d2, d1 @ r, d2 @ d2, d2 @ r)
 
 
 @njit(cache=True)
@@ -224,7 +230,8 @@ def ee_ccd(x0, x1, edges, e1, e2, tol):
     for k in range(e1.shape[0]):
         ia, ib = edges[e1[k], 0], edges[e1[k], 1]
         ic, id_ = edges[e2[k], 0], edges[e2[k], 1]
-        if _apart(x0, x1, (ia, ib), (ic, id_), tol):
+        if _apart(x0, x1, (ia, ib), (ic, id_), tol) or not may_become_coplanar(
+                x0, x1, id_, x0, x1, ia, x0, x1, ib, x0, x1, ic):
             continue
         best, bs, bu = earliest_edge_contact(x0[ia], x1[ia], x0[ib], x1[ib], x0[ic], x1[ic], x0[id_],
                                              x1[id_], 2.0, roots, tol)
@@ -268,7 +275,7 @@ def ee_proximity(x, edges, tris, edge_tri, e1, e2, radius):
             c += d1 * r
             e += d2 * d2
             f += d2 * r
-        s, u = _closest_params(a, b, c, e, f)
+        s, u = segment_params(a, b, c, e, f)
         if not (1e-6 < s < 1.0 - 1e-6 and 1e-6 < u < 1.0 - 1e-6):
             continue  # closest at an end point: a vertex-triangle contact covers it
         gx = x[ia, 0] + s * (x[ib, 0] - x[ia, 0]) - x[ic, 0] - u * (x[id_, 0] - x[ic, 0])
