@@ -33,22 +33,27 @@ def nearest_surface(points, active, V, tris, face_n, edge_n, vert_n, lo, hi, cel
         for d in range(3):
             qlo[d], qhi[d] = p[d] - radius, p[d] + radius
         found = query_box(qlo, qhi, lo, hi, cell, start, items, stamp, i, buf)
-        best = radius
+        best, best_k, wa, wb, wc = radius, -1, 0.0, 0.0, 0.0
         for j in range(found):
             k = buf[j]
-            wa, wb, wc, d = closest_by_index(points, i, V, tris[k, 0], tris[k, 1], tris[k, 2])
+            a, b, c, d = closest_by_index(points, i, V, tris[k, 0], tris[k, 1], tris[k, 2])
             if d < best:
-                best = d
-                q = wa * V[tris[k, 0]] + wb * V[tris[k, 1]] + wc * V[tris[k, 2]]
-                pn = pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n)
-                side = 1.0 if (p - q) @ pn >= 0.0 else -1.0
-                tri[i] = k
-                dist[i] = side * d
-                bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
-                if d > 1e-9:
-                    normal[i] = side * (p - q) / d
-                else:
-                    normal[i] = pn
+                best, best_k, wa, wb, wc = d, k, a, b, c
+        if best_k < 0:
+            continue
+        # the side and normal once, for the nearest triangle only (vector temporaries cost numba
+        # a heap operation each)
+        k, d = best_k, best
+        q = wa * V[tris[k, 0]] + wb * V[tris[k, 1]] + wc * V[tris[k, 2]]
+        pn = pseudo_normal(k, wa, wb, wc, tris, face_n, edge_n, vert_n)
+        side = 1.0 if (p - q) @ pn >= 0.0 else -1.0
+        tri[i] = k
+        dist[i] = side * d
+        bary[i, 0], bary[i, 1], bary[i, 2] = wa, wb, wc
+        if d > 1e-9:
+            normal[i] = side * (p - q) / d
+        else:
+            normal[i] = pn
     return tri, dist, bary, normal
 
 

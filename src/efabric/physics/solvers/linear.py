@@ -146,7 +146,7 @@ def _assemble(mass, pv, iv, dv, sv, px, ix, dx, sx):
         nb += 1
         nb = _mark_row(pv, iv, i, mark, indices, nb)
         nb = _mark_row(px, ix, i, mark, indices, nb)
-        indices[indptr[i]:nb] = np.sort(indices[indptr[i]:nb])
+        _insertion_sort(indices, indptr[i], nb)
         indptr[i + 1] = nb
     blocks = np.zeros((nb, 3, 3))
     slot = mark  # reused: slot[j] = block of (i, j) while row i is summed
@@ -158,6 +158,18 @@ def _assemble(mass, pv, iv, dv, sv, px, ix, dx, sx):
         _add_row(pv, iv, dv, sv, i, slot, blocks)
         _add_row(px, ix, dx, sx, i, slot, blocks)
     return indptr, indices[:nb].copy(), blocks
+
+
+@njit(cache=True)
+def _insertion_sort(a, lo, hi):
+    """Sort a[lo:hi] in place: a block row has a dozen entries, and np.sort of a slice allocates."""
+    for k in range(lo + 1, hi):
+        v = a[k]
+        j = k - 1
+        while j >= lo and a[j] > v:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = v
 
 
 @njit(cache=True)
@@ -190,21 +202,28 @@ def _filter(indptr, indices, blocks, proj, tol):
     tol times the block's own size)."""
     n = len(indptr) - 1
     tmp = np.empty((3, 3))
+    diagonal = np.empty(n, dtype=np.int64)
     for i in range(n):
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
-            blk, si, sj = blocks[k], proj[i], proj[j]
+            if j == i:
+                diagonal[i] = k
             for a in range(3):
                 for c in range(3):
-                    tmp[a, c] = blk[a, 0] * sj[0, c] + blk[a, 1] * sj[1, c] + blk[a, 2] * sj[2, c]
+                    tmp[a, c] = (blocks[k, a, 0] * proj[j, 0, c] + blocks[k, a, 1] * proj[j, 1, c]
+                                 + blocks[k, a, 2] * proj[j, 2, c])
             for a in range(3):
                 for c in range(3):
-                    blk[a, c] = si[a, 0] * tmp[0, c] + si[a, 1] * tmp[1, c] + si[a, 2] * tmp[2, c]
+                    blocks[k, a, c] = (proj[i, a, 0] * tmp[0, c] + proj[i, a, 1] * tmp[1, c]
+                                       + proj[i, a, 2] * tmp[2, c])
                     if j == i:
-                        blk[a, c] += (1.0 if a == c else 0.0) - si[a, c]
-    scale = np.empty(n)
+                        blocks[k, a, c] += (1.0 if a == c else 0.0) - proj[i, a, c]
+    # entry by entry: a row view or temporary block costs numba a heap operation each
+    scale = np.zeros(n)
     for i in range(n):
-        scale[i] = np.abs(blocks[indptr[i] + np.searchsorted(indices[indptr[i]:indptr[i + 1]], i)]).max()
+        for a in range(3):
+            for c in range(3):
+                scale[i] = max(scale[i], abs(blocks[diagonal[i], a, c]))
     for i in range(n):
         for k in range(indptr[i], indptr[i + 1]):
             j = indices[k]
@@ -212,8 +231,12 @@ def _filter(indptr, indices, blocks, proj, tol):
                 continue
             lo, hi = indptr[j], indptr[j + 1]
             pos = lo + np.searchsorted(indices[lo:hi], i)
-            gap = np.abs(blocks[k] - blocks[pos].T).max() if pos < hi and indices[pos] == i \
-                else np.abs(blocks[k]).max()
+            mirrored = pos < hi and indices[pos] == i
+            gap = 0.0
+            for a in range(3):
+                for c in range(3):
+                    mirror = blocks[pos, c, a] if mirrored else 0.0
+                    gap = max(gap, abs(blocks[k, a, c] - mirror))
             if gap > tol * np.sqrt(scale[i] * scale[j]):
                 return False
     return True
