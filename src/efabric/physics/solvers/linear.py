@@ -146,7 +146,7 @@ def _assemble(mass, pv, iv, dv, sv, px, ix, dx, sx):
         nb += 1
         nb = _mark_row(pv, iv, i, mark, indices, nb)
         nb = _mark_row(px, ix, i, mark, indices, nb)
-        _insertion_sort(indices, indptr[i], nb)
+        indices[indptr[i]:nb].sort()  # in place: np.sort of the slice would allocate a copy
         indptr[i + 1] = nb
     blocks = np.zeros((nb, 3, 3))
     slot = mark  # reused: slot[j] = block of (i, j) while row i is summed
@@ -158,18 +158,6 @@ def _assemble(mass, pv, iv, dv, sv, px, ix, dx, sx):
         _add_row(pv, iv, dv, sv, i, slot, blocks)
         _add_row(px, ix, dx, sx, i, slot, blocks)
     return indptr, indices[:nb].copy(), blocks
-
-
-@njit(cache=True)
-def _insertion_sort(a, lo, hi):
-    """Sort a[lo:hi] in place: a block row has a dozen entries, and np.sort of a slice allocates."""
-    for k in range(lo + 1, hi):
-        v = a[k]
-        j = k - 1
-        while j >= lo and a[j] > v:
-            a[j + 1] = a[j]
-            j -= 1
-        a[j + 1] = v
 
 
 @njit(cache=True)
